@@ -1,0 +1,29 @@
+"""The exception hierarchy of shimmy_ros.
+
+Every error subclasses a built-in so that callers can catch it broadly, and every
+message names the offending key and value.
+"""
+
+
+class ShimmyError(Exception):
+    """Base class of every error raised by shimmy_ros."""
+
+
+class ParameterError(ShimmyError, ValueError):
+    """A parameter set or a single parameter is invalid (unknown, missing, non-physical)."""
+
+
+class ProfileError(ShimmyError, ValueError):
+    """A runway profile is malformed (empty, non-monotonic distance, non-finite, oversized)."""
+
+
+class InputError(ShimmyError, ValueError):
+    """An input to the simulation (velocity, step count) is invalid."""
+
+
+class DivergenceError(ShimmyError, ArithmeticError):
+    """The simulated state became non-finite or left the physically meaningful range."""
+
+
+class RecordingError(ShimmyError, OSError):
+    """A recording could not be opened, written or finalised."""

@@ -1,0 +1,285 @@
+"""Fixed-step integration of the gear model, and the simulator that owns time and state.
+
+* :func:`rk4_step` is the classical 4th-order Runge-Kutta step for any compiled
+  right-hand side ``f(t, x, p)``; its work per step is fixed (four evaluations).
+* :func:`integrate` advances the gear model over a sequence of steps, each with its own
+  forward speed (held over the step), sampling the runway table at the tire contact from
+  the distance travelled. It stops at the first non-finite or runaway state and reports
+  it; it never returns such a state.
+* :class:`Simulator` owns time, state and distance, and advances with given inputs.
+  Stepping in one call or in many gives bit-identical trajectories.
+"""
+
+import dataclasses
+import enum
+import math
+from typing import Optional
+
+import numba
+import numpy as np
+
+from shimmy_ros.core import model
+from shimmy_ros.core.errors import DivergenceError, InputError
+from shimmy_ros.core.model import N_OUTPUTS, N_STATES, State
+from shimmy_ros.core.parameters import GearParameters
+from shimmy_ros.core.runway import RunwayProfile, flat
+
+#: The paper's initial shimmy disturbance, rad (section 4).
+PAPER_DISTURBANCE_RAD = 0.001
+#: Default model step, s: RK4 at 1 ms resolves the 10-35 Hz gear modes and stays stable for
+#: the tire pole v/sigma up to 2.78/dt (about 280 m/s at sigma = 0.1 m).
+DEFAULT_STEP_S = 1e-3
+
+
+class Status(enum.IntEnum):
+    """Health of the simulated state."""
+
+    OK = 0
+    NON_FINITE = 1   #: a state became NaN or infinite
+    RUNAWAY = 2      #: a state left model.RUNAWAY_LIMITS
+
+
+_LIMIT_INDEX = np.array([int(k) for k in model.RUNAWAY_LIMITS], dtype=np.int64)
+_LIMIT_VALUE = np.array(list(model.RUNAWAY_LIMITS.values()))
+
+
+@numba.njit(inline='always')
+def rk4_step(f, t, x, h, p):
+    """One classical Runge-Kutta step of x' = f(t, x, p) from t to t + h.
+
+    Inlined into its callers: a compiled function taking another as argument cannot be
+    cached by numba, its inlined callers can.
+    """
+    k1 = f(t, x, p)
+    k2 = f(t + 0.5 * h, x + 0.5 * h * k1, p)
+    k3 = f(t + 0.5 * h, x + 0.5 * h * k2, p)
+    k4 = f(t + h, x + h * k3, p)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@numba.njit(cache=True)
+def sample_profile(prof_s, prof_z, s):
+    """Return (q, dq/ds) of a strictly increasing table at distance s; held outside it."""
+    n = prof_s.shape[0]
+    if s <= prof_s[0]:
+        return prof_z[0], 0.0
+    if s >= prof_s[n - 1]:
+        return prof_z[n - 1], 0.0
+    i = np.searchsorted(prof_s, s, side='right') - 1
+    slope = (prof_z[i + 1] - prof_z[i]) / (prof_s[i + 1] - prof_s[i])
+    return prof_z[i] + slope * (s - prof_s[i]), slope
+
+
+@numba.njit(cache=True)
+def _gear_derivative(t, x, p):
+    # p = (coefficients, speed over the step, distance at step start, profile table)
+    c, v, s0, prof_s, prof_z = p
+    q, slope = sample_profile(prof_s, prof_z, s0 + v * t)
+    return model.rhs(x, v, q, v * slope, c)
+
+
+@numba.njit(cache=True)
+def _status(x, limit_index, limit_value):
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return 1
+    for j in range(limit_index.shape[0]):
+        if abs(x[limit_index[j]]) > limit_value[j]:
+            return 2
+    return 0
+
+
+@numba.njit(cache=True)
+def _integrate(x0, s0, speeds, dt, c, prof_s, prof_z, record_every, limit_index, limit_value):
+    n = speeds.shape[0]
+    n_rec = n // record_every
+    states = np.empty((n_rec, x0.shape[0]))
+    outs = np.empty((n_rec, 4))
+    dist = np.empty(n_rec)
+    x = x0.copy()
+    s = s0
+    status = 0
+    done = 0
+    for k in range(n):
+        v = speeds[k]
+        x_new = rk4_step(_gear_derivative, 0.0, x, dt, (c, v, s, prof_s, prof_z))
+        status = _status(x_new, limit_index, limit_value)
+        if status != 0:
+            break
+        x = x_new
+        s = s + v * dt
+        done = k + 1
+        if done % record_every == 0:
+            r = done // record_every - 1
+            states[r] = x
+            q, _ = sample_profile(prof_s, prof_z, s)
+            outs[r] = model.outputs(x, q, c)
+            dist[r] = s
+    n_done_rec = done // record_every
+    return x, s, status, done, states[:n_done_rec], outs[:n_done_rec], dist[:n_done_rec]
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    """The result of integrating a number of steps.
+
+    ``states``, ``outputs`` and ``distance_m`` hold every ``record_every``-th step of the
+    steps completed; ``state`` and ``distance_end_m`` are the last finite, in-range state.
+    """
+
+    state: np.ndarray
+    distance_end_m: float
+    status: Status
+    steps_done: int
+    states: np.ndarray
+    outputs: np.ndarray
+    distance_m: np.ndarray
+
+
+def integrate(x0: np.ndarray, distance_m: float, speeds_m_s: np.ndarray, dt_s: float,
+              coefficients: np.ndarray, profile: RunwayProfile, record_every: int = 1
+              ) -> Segment:
+    """Advance the gear model one RK4 step per entry of ``speeds_m_s`` (held over its step)."""
+    speeds = np.ascontiguousarray(speeds_m_s, dtype=float)
+    if speeds.ndim != 1:
+        raise InputError(f'speeds must be 1-D, got shape {speeds.shape}')
+    if record_every < 1:
+        raise InputError(f'record_every must be at least 1, got {record_every!r}')
+    x, s, status, done, states, outs, dist = _integrate(
+        np.ascontiguousarray(x0, dtype=float), float(distance_m), speeds, float(dt_s),
+        coefficients, profile.distance_m, profile.elevation_m, int(record_every),
+        _LIMIT_INDEX, _LIMIT_VALUE)
+    return Segment(x, float(s), Status(status), int(done), states, outs, dist)
+
+
+def check_speed(speed_m_s: float) -> float:
+    """Validate a forward speed, m/s: finite and non-negative."""
+    try:
+        v = float(speed_m_s)
+    except (TypeError, ValueError):
+        raise InputError(f'forward speed must be a number, got {speed_m_s!r}') from None
+    if not math.isfinite(v) or v < 0.0:
+        raise InputError(f'forward speed must be finite and non-negative, got {v!r} m/s')
+    return v
+
+
+class Simulator:
+    """The gear model with its own time, state and distance travelled.
+
+    ``advance`` steps the model with a given forward speed; after a non-finite or runaway
+    state the simulator holds its last good state, reports ``status`` and refuses to
+    advance until :meth:`reset`.
+    """
+
+    def __init__(self, params: GearParameters, profile: Optional[RunwayProfile] = None,
+                 dt_s: float = DEFAULT_STEP_S):
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise InputError(f'model step dt_s must be positive, got {dt_s!r}')
+        self.dt_s = float(dt_s)
+        self.set_parameters(params)
+        self.profile = profile if profile is not None else flat()
+        self.reset()
+
+    def set_parameters(self, params: GearParameters) -> None:
+        """Swap the gear parameters; the state is kept."""
+        self.params = params
+        self._coefficients = model.pack(params)
+
+    def set_profile(self, profile: RunwayProfile) -> None:
+        """Swap the runway profile; distance travelled is kept."""
+        self.profile = profile
+
+    def reset(self, state: Optional[np.ndarray] = None, distance_m: float = 0.0) -> None:
+        """Return to straight rolling (or the given state) at t = 0."""
+        self.steps = 0
+        self.distance_m = float(distance_m)
+        self.state = np.zeros(N_STATES) if state is None else np.array(state, dtype=float)
+        self.status = Status.OK
+        self.last_outputs = self.outputs()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time, s (steps times the fixed step: no accumulated rounding)."""
+        return self.steps * self.dt_s
+
+    def disturb(self, psi_rad: float = PAPER_DISTURBANCE_RAD) -> None:
+        """Add a shimmy-angle disturbance (the paper's 0.001 rad by default)."""
+        if not math.isfinite(psi_rad):
+            raise InputError(f'disturbance psi must be finite, got {psi_rad!r} rad')
+        state = self.state.copy()
+        state[State.PSI] += psi_rad
+        self.state = state
+
+    def outputs(self) -> np.ndarray:
+        """Outputs (model.Output order) at the current state and contact point."""
+        q = float(self.profile.elevation(self.distance_m))
+        return model.outputs(self.state, q, self._coefficients)
+
+    def advance(self, n_steps: int, speed_m_s: float, record_every: int = 0) -> Segment:
+        """Advance ``n_steps`` fixed steps at constant forward speed.
+
+        ``record_every`` > 0 returns every such step's state and outputs in the segment.
+        Raises :class:`DivergenceError` when the simulator already diverged.
+        """
+        if self.status != Status.OK:
+            raise DivergenceError(f'the simulation diverged ({self.status.name}) at '
+                                  f't = {self.time_s:.3f} s; reset it first')
+        if n_steps < 0:
+            raise InputError(f'n_steps must be non-negative, got {n_steps!r}')
+        speeds = np.full(int(n_steps), check_speed(speed_m_s))
+        return self.advance_schedule(speeds, record_every)
+
+    def advance_schedule(self, speeds_m_s: np.ndarray, record_every: int = 0) -> Segment:
+        """Advance one step per entry of ``speeds_m_s`` (forward speed held over each step)."""
+        speeds = np.asarray(speeds_m_s, dtype=float)
+        if speeds.size and not (np.all(np.isfinite(speeds)) and speeds.min() >= 0.0):
+            bad = speeds[~np.isfinite(speeds) | (speeds < 0.0)][0]
+            raise InputError(f'forward speed must be finite and non-negative, got {bad!r} m/s')
+        every = record_every if record_every > 0 else max(speeds.size, 1)
+        seg = integrate(self.state, self.distance_m, speeds, self.dt_s, self._coefficients,
+                        self.profile, every)
+        self.state = seg.state
+        self.distance_m = seg.distance_end_m
+        self.steps += seg.steps_done
+        self.status = seg.status
+        self.last_outputs = self.outputs()
+        return seg
+
+
+@dataclasses.dataclass(frozen=True)
+class Response:
+    """A simulated response at 1/dt_s resolution: time, states, outputs, speed, distance."""
+
+    time_s: np.ndarray
+    states: np.ndarray
+    outputs: np.ndarray
+    speed_m_s: np.ndarray
+    distance_m: np.ndarray
+    status: Status
+
+    @property
+    def psi(self) -> np.ndarray:
+        """Shimmy angle history, rad."""
+        return self.states[:, State.PSI]
+
+
+def simulate_response(params: GearParameters, speed_m_s: float, duration_s: float,
+                      psi0_rad: float = PAPER_DISTURBANCE_RAD,
+                      profile: Optional[RunwayProfile] = None,
+                      dt_s: float = DEFAULT_STEP_S, record_every: int = 1) -> Response:
+    """Simulate a disturbance response at constant speed (the paper's Figs 2-4 runs)."""
+    sim = Simulator(params, profile, dt_s)
+    sim.disturb(psi0_rad)
+    n = int(round(duration_s / dt_s))
+    x0 = sim.state.copy()
+    y0 = sim.outputs()
+    seg = sim.advance(n, speed_m_s, record_every=record_every)
+    m = seg.states.shape[0]
+    time = np.arange(m + 1) * dt_s * record_every
+    return Response(time, np.vstack([x0, seg.states]), np.vstack([y0, seg.outputs]),
+                    np.full(m + 1, float(speed_m_s)),
+                    np.concatenate([[0.0], seg.distance_m]), seg.status)
+
+
+__all__ = ['N_OUTPUTS', 'Segment', 'Simulator', 'Status', 'integrate', 'rk4_step',
+           'simulate_response']

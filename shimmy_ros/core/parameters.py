@@ -1,0 +1,343 @@
+"""Gear parameters: one frozen dataclass in SI units, loaded from YAML files in ``config/``.
+
+Every field carries, in its metadata, the paper's symbol, the unit, the equations it
+enters, the physical constraint it must satisfy and the plausible range for a light
+aircraft nose gear (``shared/notes/model.md``). The nomenclature table in the README is
+generated from the same metadata (:func:`nomenclature_rows`).
+
+Validation happens once, in ``__post_init__``: unknown keys, missing keys, wrong types,
+non-finite and non-physical values raise :class:`ParameterError` naming key and value.
+"""
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
+
+import yaml
+
+from shimmy_ros.core.errors import ParameterError
+
+#: Standard gravity, m/s^2 (ISO 80000-3), for the static nose-gear load.
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+#: The directory of shipped parameter files, installed to ``share/shimmy_ros/config``.
+PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[2] / 'config'
+
+#: File name of the shipped default gear parameter set.
+DEFAULT_GEAR_FILE_NAME = 'light_aircraft_nose_gear.yaml'
+
+# Constraint names used in the field metadata.
+POSITIVE = 'positive'
+NON_NEGATIVE = 'non-negative'
+NON_POSITIVE = 'non-positive'
+FRACTION = 'in (0, 1]'
+RAKE = 'in [0, pi/2)'
+FINITE = 'finite'
+SWITCH = 'boolean'
+
+
+def _field(symbol: str, unit: str, equations: str, constraint: str,
+           description: str, plausible: Optional[Tuple[float, float]] = None):
+    return dataclasses.field(metadata={
+        'symbol': symbol, 'unit': unit, 'equations': equations,
+        'constraint': constraint, 'description': description, 'plausible': plausible})
+
+
+@dataclasses.dataclass(frozen=True)
+class GearParameters:
+    """Parameters of the 5-DOF nose-landing-gear model, SI units, radians for angles."""
+
+    aircraft_mass_kg: float = _field(
+        'MTOW', 'kg', '(2), (9)', POSITIVE,
+        'maximum take-off mass of the aircraft', (700.0, 1500.0))
+    nose_gear_load_fraction: float = _field(
+        '-', '1', 'section 2', FRACTION,
+        'share of the take-off weight carried by the nose gear (paper: 20 %)', (0.2, 0.2))
+    unsprung_mass_kg: float = _field(
+        'M_u', 'kg', '(14)', POSITIVE, 'wheel, tire and fork mass', (5.0, 20.0))
+    wheel_radius_m: float = _field(
+        'R', 'm', '(5)-(8), (13)', POSITIVE, 'rolling radius of the wheel', (0.15, 0.22))
+    tire_vertical_stiffness_n_per_m: float = _field(
+        'K_t', 'N/m', '(10), (11), (14)', POSITIVE, 'tire vertical stiffness', (0.8e5, 3e5))
+    tire_vertical_damping_n_s_per_m: float = _field(
+        'C_t', 'N s/m', '(14)', NON_NEGATIVE, 'tire vertical damping', (50.0, 500.0))
+    strut_stiffness_n_per_m: float = _field(
+        'K_s', 'N/m', '(11), (14), (15)', POSITIVE, 'shock strut axial stiffness', (1e4, 8e4))
+    strut_damping_n_s_per_m: float = _field(
+        'C_s', 'N s/m', '(11), (14), (15)', NON_NEGATIVE, 'shock strut axial damping',
+        (5e2, 3e3))
+    relaxation_length_m: float = _field(
+        'sigma', 'm', '(18)', POSITIVE, 'tire lateral relaxation length', (0.1, 0.25))
+    contact_patch_length_m: float = _field(
+        'a', 'm', '(18)', NON_NEGATIVE, 'tire contact patch length', (0.03, 0.08))
+    caster_length_m: float = _field(
+        'e (n)', 'm', '(8), (13)', NON_NEGATIVE, 'mechanical trail (caster) length',
+        (0.02, 0.10))
+    rake_angle_rad: float = _field(
+        'tau', 'rad', '(8), (10)-(14)', RAKE, 'strut rake angle',
+        (math.radians(5.0), math.radians(15.0)))
+    gear_length_m: float = _field(
+        'l_g', 'm', '(12), (18)', POSITIVE, 'landing gear length (attachment to axle)',
+        (0.4, 1.0))
+    attachment_vertical_arm_m: float = _field(
+        'B', 'm', '(7), (8), (12), (14)', POSITIVE,
+        'vertical length from the wheel centre to the strut attachment', (0.3, 1.0))
+    attachment_lateral_arm_m: float = _field(
+        'A', 'm', '(8), (10), (11), (14)', NON_NEGATIVE,
+        'lateral length from the wheel centre to the strut attachment', (0.0, 0.1))
+    yaw_inertia_kg_m2: float = _field(
+        'I_z', 'kg m^2', '(8)', POSITIVE, 'moment of inertia about the strut axis', (0.1, 1.0))
+    bending_inertia_kg_m2: float = _field(
+        'I_x', 'kg m^2', '(12)', POSITIVE,
+        'moment of inertia in lateral bending (longitudinal axis)', (1.0, 10.0))
+    torsional_stiffness_nm_per_rad: float = _field(
+        'K_psi', 'N m/rad', '(8)', POSITIVE, 'torsional stiffness of the strut', (1e3, 2e4))
+    torsional_damping_nm_s_per_rad: float = _field(
+        'C_psi', 'N m s/rad', '(8)', NON_NEGATIVE, 'torsional (shimmy damper) damping',
+        (5.0, 100.0))
+    bending_stiffness_nm_per_rad: float = _field(
+        'K_delta', 'N m/rad', '(12)', POSITIVE, 'lateral bending stiffness of the strut',
+        (3e4, 5e5))
+    bending_damping_nm_s_per_rad: float = _field(
+        'C_delta', 'N m s/rad', '(12)', NON_NEGATIVE, 'lateral bending damping', (10.0, 200.0))
+    wheel_polar_inertia_kg_m2: float = _field(
+        'I_pw', 'kg m^2', '(5), (6), (8), (12), (14)', NON_NEGATIVE,
+        'polar moment of inertia of the wheel', (0.04, 0.2))
+    tire_polar_inertia_kg_m2: float = _field(
+        'I_pt', 'kg m^2', '(7), (8), (12)', NON_NEGATIVE,
+        'polar moment of inertia of the tire', (0.04, 0.2))
+    tire_c1_n_per_rad: float = _field(
+        'c_1', 'N/rad', '(9), (10)', FINITE,
+        'load-independent part of the cornering stiffness K_1 = c_1 + c_2 F_z0')
+    tire_c2_per_rad: float = _field(
+        'c_2', '1/rad', '(9), (10)', NON_NEGATIVE,
+        'cornering stiffness per unit vertical load', (8.0, 20.0))
+    tire_c3_n_per_rad3: float = _field(
+        'c_3', 'N/rad^3', '(9), (10)', NON_POSITIVE,
+        'cubic lateral force coefficient K_3 (negative: the force saturates)')
+    gyroscopic_tilting: bool = _field(
+        'M_z,psi', '-', '(5) -> (12), (14)', SWITCH,
+        'gyroscopic couple of the wheel tilting at psi_dot (I_pw v/R psi_dot)')
+    gyroscopic_swivelling: bool = _field(
+        'M_z,delta', '-', '(6) -> (8), (14)', SWITCH,
+        'gyroscopic couple of the wheel swivelling at delta_dot (I_pw v/R delta_dot)')
+    gyroscopic_vertical: bool = _field(
+        'M_z,zt', '-', '(7) -> (8), (12)', SWITCH,
+        'gyroscopic couple of the vertical tire deformation (I_pt/B v/R z_t_dot)')
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            _check_value(f, getattr(self, f.name))
+
+    # Derived quantities -------------------------------------------------------------
+
+    @property
+    def sprung_mass_kg(self) -> float:
+        """M_s: the share of the aircraft mass carried by the nose gear (section 2)."""
+        return self.nose_gear_load_fraction * self.aircraft_mass_kg
+
+    @property
+    def nominal_tire_load_n(self) -> float:
+        """F_z0: the static vertical tire load, M_s g (eq 10)."""
+        return self.sprung_mass_kg * STANDARD_GRAVITY_M_S2
+
+    @property
+    def cornering_stiffness_n_per_rad(self) -> float:
+        """K_1 = c_1 + c_2 F_z0 (eq 10)."""
+        return self.tire_c1_n_per_rad + self.tire_c2_per_rad * self.nominal_tire_load_n
+
+    @property
+    def effective_caster_m(self) -> float:
+        """e_eff = e cos(tau) + (R + e sin(tau)) tan(tau) (eq 13)."""
+        tau = self.rake_angle_rad
+        e = self.caster_length_m
+        return e * math.cos(tau) + (self.wheel_radius_m + e * math.sin(tau)) * math.tan(tau)
+
+    @property
+    def any_gyroscopic(self) -> bool:
+        """True when at least one of the three gyroscopic couples is switched on."""
+        return self.gyroscopic_tilting or self.gyroscopic_swivelling or self.gyroscopic_vertical
+
+    def with_gyroscopic(self, enabled: bool) -> 'GearParameters':
+        """Return a copy with all three gyroscopic couples switched on or off together."""
+        return dataclasses.replace(self, gyroscopic_tilting=enabled,
+                                   gyroscopic_swivelling=enabled, gyroscopic_vertical=enabled)
+
+    def replace(self, **changes: Any) -> 'GearParameters':
+        """Return a validated copy with the given fields changed (unknown names raise)."""
+        unknown = sorted(set(changes) - set(field_names()))
+        if unknown:
+            raise ParameterError(f'unknown gear parameter {unknown[0]!r} '
+                                 f'(known: {", ".join(field_names())})')
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Return the parameters as a plain ``{name: value}`` mapping (SI units)."""
+        return dataclasses.asdict(self)
+
+
+def field_names() -> List[str]:
+    """Return the names of all gear parameters, in declaration order."""
+    return [f.name for f in dataclasses.fields(GearParameters)]
+
+
+def field_info(name: str) -> Mapping[str, Any]:
+    """Return the metadata (symbol, unit, equations, constraint, ...) of one parameter."""
+    for f in dataclasses.fields(GearParameters):
+        if f.name == name:
+            return f.metadata
+    raise ParameterError(f'unknown gear parameter {name!r}')
+
+
+def is_switch(name: str) -> bool:
+    """Return True when the named parameter is a boolean model switch."""
+    return field_info(name)['constraint'] == SWITCH
+
+
+def _check_value(f: dataclasses.Field, value: Any) -> None:
+    constraint = f.metadata['constraint']
+    if constraint == SWITCH:
+        if not isinstance(value, bool):
+            raise ParameterError(f'gear parameter {f.name!r} must be true or false, '
+                                 f'got {value!r}')
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'gear parameter {f.name!r} must be a number '
+                             f'({f.metadata["unit"]}), got {value!r}')
+    if not math.isfinite(value):
+        raise ParameterError(f'gear parameter {f.name!r} must be finite, got {value!r}')
+    ok = {
+        POSITIVE: value > 0.0,
+        NON_NEGATIVE: value >= 0.0,
+        NON_POSITIVE: value <= 0.0,
+        FRACTION: 0.0 < value <= 1.0,
+        RAKE: 0.0 <= value < math.pi / 2.0,
+        FINITE: True,
+    }[constraint]
+    if not ok:
+        raise ParameterError(f'gear parameter {f.name!r} must be {constraint} '
+                             f'({f.metadata["description"]}), got {value!r} {f.metadata["unit"]}')
+
+
+def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearParameters:
+    """Build parameters from a complete ``{name: value}`` mapping.
+
+    Raises :class:`ParameterError` on an unknown or missing key, naming it and ``source``.
+    Integers are accepted for numeric fields and converted to float.
+    """
+    if not isinstance(values, Mapping):
+        raise ParameterError(f'{source}: expected a mapping of gear parameters, '
+                             f'got {type(values).__name__}')
+    names = field_names()
+    unknown = [k for k in values if k not in names]
+    if unknown:
+        raise ParameterError(f'{source}: unknown gear parameter {unknown[0]!r} '
+                             f'= {values[unknown[0]]!r}')
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise ParameterError(f'{source}: missing gear parameter {missing[0]!r}'
+                             + (f' (and {len(missing) - 1} more)' if len(missing) > 1 else ''))
+    converted = {}
+    for name in names:
+        value = values[name]
+        if not is_switch(name) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        converted[name] = value
+    try:
+        return GearParameters(**converted)
+    except ParameterError as exc:
+        raise ParameterError(f'{source}: {exc}') from None
+
+
+def load_parameters(path: Optional[Path] = None) -> GearParameters:
+    """Load a gear parameter YAML file; ``None`` loads the shipped default set."""
+    path = Path(path) if path is not None else default_parameter_file()
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ParameterError(f'cannot read gear parameter file {str(path)!r}: '
+                             f'{exc.strerror}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f'{path}: not valid YAML: {exc}') from None
+    return from_mapping(data if data is not None else {}, source=str(path))
+
+
+def default_parameter_file() -> Path:
+    """Return the path of the shipped default parameter set.
+
+    Looked up in the source tree, the Python prefix (pip install) and the ament index
+    (colcon install), in this order.
+    """
+    candidates = [PACKAGE_CONFIG_DIR / DEFAULT_GEAR_FILE_NAME,
+                  Path(sys.prefix) / 'share' / 'shimmy_ros' / 'config' / DEFAULT_GEAR_FILE_NAME]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory('shimmy_ros')) / 'config'
+                          / DEFAULT_GEAR_FILE_NAME)
+    except Exception:  # noqa: B902 - ament_index is optional for the core
+        pass
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise ParameterError(f'default gear parameter file {DEFAULT_GEAR_FILE_NAME!r} not found '
+                         f'(looked in {", ".join(str(c) for c in candidates)})')
+
+
+def parse_override(text: str) -> Tuple[str, Any]:
+    """Parse one ``name=value`` override as given on a command line.
+
+    Numbers are parsed as float, switches accept true/false/on/off/1/0.
+    """
+    if '=' not in text:
+        raise ParameterError(f'override {text!r} must have the form name=value')
+    name, raw = (part.strip() for part in text.split('=', 1))
+    field_info(name)  # raises on an unknown name
+    return name, convert_value(name, raw)
+
+
+def convert_value(name: str, raw: Any) -> Any:
+    """Convert a raw value (string or number) to the type of the named parameter."""
+    if is_switch(name):
+        if isinstance(raw, bool):
+            return raw
+        lowered = str(raw).strip().lower()
+        if lowered in ('true', 'on', 'yes', '1'):
+            return True
+        if lowered in ('false', 'off', 'no', '0'):
+            return False
+        raise ParameterError(f'gear parameter {name!r} must be true or false, got {raw!r}')
+    if isinstance(raw, bool):
+        raise ParameterError(f'gear parameter {name!r} must be a number, got {raw!r}')
+    try:
+        return float(raw)
+    except (TypeError, ValueError):
+        raise ParameterError(f'gear parameter {name!r} must be a number '
+                             f'({field_info(name)["unit"]}), got {raw!r}') from None
+
+
+def apply_overrides(params: GearParameters, overrides: Iterable[str]) -> GearParameters:
+    """Apply ``name=value`` overrides (command-line form) and validate the result."""
+    changes = dict(parse_override(text) for text in overrides)
+    return params.replace(**changes) if changes else params
+
+
+def nomenclature_rows() -> List[Tuple[str, str, str, str, str]]:
+    """Return (symbol, name, unit, equations, description) rows for the README table."""
+    return [(f.metadata['symbol'], f.name, f.metadata['unit'], f.metadata['equations'],
+             f.metadata['description']) for f in dataclasses.fields(GearParameters)]
+
+
+def outside_plausible_range(params: GearParameters) -> List[str]:
+    """Return the names of parameters outside their plausible light-aircraft range."""
+    out = []
+    for f in dataclasses.fields(GearParameters):
+        bounds = f.metadata['plausible']
+        if bounds is not None:
+            value = getattr(params, f.name)
+            if not bounds[0] * (1 - 1e-12) <= value <= bounds[1] * (1 + 1e-12):
+                out.append(f.name)
+    return out

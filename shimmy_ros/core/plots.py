@@ -1,0 +1,179 @@
+"""PNG figures that mirror the paper's: Figs 2(a), 2(b), 3, 4(a), 4(b), and the stability boundary.
+
+matplotlib is imported on first use, with the non-interactive Agg backend.
+"""
+
+from pathlib import Path
+from typing import Dict, List
+
+import numpy as np
+
+from shimmy_ros.core import paper, stability
+from shimmy_ros.core.integrate import simulate_response
+from shimmy_ros.core.parameters import GearParameters
+
+FIGURE_DURATION_S = 2.0
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _response_panel(ax, runs, title):
+    for label, params, speed in runs:
+        r = simulate_response(params, speed, FIGURE_DURATION_S)
+        ax.plot(r.time_s, np.degrees(r.psi), lw=0.9, label=label)
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel('time (s)')
+    ax.set_ylabel('shimmy angle psi (deg)')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+def figure_velocity(params: GearParameters, path: Path, speeds=None) -> None:
+    """Fig 2(a): late shimmy amplitude of a 0.001 rad disturbance against speed."""
+    plt = _plt()
+    speeds = np.linspace(2.0, 40.0, 39) if speeds is None else np.asarray(speeds)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for gyro, label in ((True, 'with gyroscopic couples'), (False, 'without')):
+        p = params.with_gyroscopic(gyro)
+        amp = []
+        for v in speeds:
+            r = simulate_response(p, float(v), FIGURE_DURATION_S)
+            amp.append(np.max(np.abs(r.psi[r.time_s >= FIGURE_DURATION_S - 0.5])))
+        ax.semilogy(speeds * stability.MS_TO_KMH, np.degrees(amp), 'o-', ms=3, label=label)
+    vc = stability.critical_velocity(params.with_gyroscopic(True))
+    if vc.found:
+        ax.axvline(vc.speed_km_h, color='k', ls=':', lw=1)
+        ax.annotate(f'V_c = {vc.speed_km_h:.1f} km/h', (vc.speed_km_h, 0.98),
+                    xycoords=('data', 'axes fraction'), ha='left', va='top', fontsize=8)
+    ax.axhline(np.degrees(1e-3), color='grey', lw=0.8, ls='--')
+    ax.set_xlabel('forward speed (km/h)')
+    ax.set_ylabel(f'peak |psi| in the last 0.5 s of {FIGURE_DURATION_S:g} s (deg)')
+    ax.set_title('Effect of velocity (cf. paper Fig. 2a); dashed: initial disturbance',
+                 fontsize=10)
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _abscissa_panel(ax, variants: List, speeds: np.ndarray, title: str):
+    for label, p in variants:
+        ax.plot(speeds * stability.MS_TO_KMH, stability.spectral_abscissa(p, speeds), label=label)
+        vc = stability.critical_velocity(p)
+        if vc.found:
+            ax.plot([vc.speed_km_h], [0.0], 'ko', ms=4)
+    ax.axhline(0.0, color='k', lw=0.8)
+    ax.set_xlabel('forward speed (km/h)')
+    ax.set_ylabel('max real part of eigenvalues (1/s)')
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+def figure_mass(params: GearParameters, path: Path) -> None:
+    """Fig 2(b): stability against speed for a lighter, the nominal and a heavier aircraft."""
+    plt = _plt()
+    speeds = np.linspace(0.5, 45.0, 180)
+    base = params.with_gyroscopic(True)
+    variants = [(f'MTOW {base.aircraft_mass_kg * f:.0f} kg', base.replace(
+        aircraft_mass_kg=base.aircraft_mass_kg * f)) for f in (1 / paper.MASS_FACTOR, 1.0,
+                                                              paper.MASS_FACTOR)]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _abscissa_panel(ax, variants, speeds, 'Effect of mass (cf. paper Fig. 2b); dots: V_c')
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_gyroscopic(params: GearParameters, path: Path) -> None:
+    """Fig 3: responses at a stable and an unstable speed, with and without the couples."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, speed, tag in ((axes[0], paper.STABLE_SPEED_M_S, '(a) stable'),
+                           (axes[1], paper.UNSTABLE_SPEED_M_S, '(b) unstable')):
+        _response_panel(ax, [('with gyroscopic couples', params.with_gyroscopic(True), speed),
+                             ('without', params.with_gyroscopic(False), speed)],
+                        f'{tag}: {speed:g} m/s = {speed * 3.6:g} km/h')
+    fig.suptitle('Effect of the gyroscopic couples (cf. paper Fig. 3)', fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_wheel_inertia(params: GearParameters, path: Path) -> None:
+    """Fig 4(a): response at 30 m/s for a lighter and the nominal wheel."""
+    plt = _plt()
+    base = params.with_gyroscopic(True)
+    speed = paper.UNSTABLE_SPEED_M_S
+    ipw = base.wheel_polar_inertia_kg_m2
+    runs = [(f'I_pw = {ipw * f:.3g} kg m^2', base.replace(wheel_polar_inertia_kg_m2=ipw * f),
+             speed) for f in (paper.WHEEL_INERTIA_FACTOR, 1.0)]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _response_panel(ax, runs, f'Effect of wheel inertia at {speed:g} m/s (cf. paper Fig. 4a)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_gear_length(params: GearParameters, path: Path) -> None:
+    """Fig 4(b): response at 30 m/s for the nominal and a longer gear."""
+    plt = _plt()
+    base = params.with_gyroscopic(True)
+    speed = paper.GEAR_LENGTH_STUDY_SPEED_M_S
+    lg = base.gear_length_m
+    runs = [(f'l_g = {x:.2f} m', base.replace(gear_length_m=x), speed)
+            for x in (lg, lg + paper.GEAR_LENGTH_INCREASE_M)]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _response_panel(ax, runs, f'Effect of gear length at {speed:g} m/s (cf. paper Fig. 4b)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_stability_boundary(params: GearParameters, path: Path,
+                              speeds=None) -> None:
+    """Max real part and frequency of the least stable mode against speed."""
+    plt = _plt()
+    speeds = np.linspace(0.5, 80.0, 320) if speeds is None else np.asarray(speeds)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    variants = [('with gyroscopic couples', params.with_gyroscopic(True)),
+                ('without', params.with_gyroscopic(False))]
+    _abscissa_panel(ax1, variants, speeds, 'Stability boundary of straight rolling')
+    ax1.set_xlabel('')
+    for label, p in variants:
+        sw = stability.sweep(p, speeds)
+        ax2.plot(speeds * stability.MS_TO_KMH, [e.frequency_hz for e in sw.eigen], label=label)
+    ax2.set_xlabel('forward speed (km/h)')
+    ax2.set_ylabel('least stable mode frequency (Hz)')
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+FIGURES = {
+    'fig2a_velocity.png': figure_velocity,
+    'fig2b_mass.png': figure_mass,
+    'fig3_gyroscopic.png': figure_gyroscopic,
+    'fig4a_wheel_inertia.png': figure_wheel_inertia,
+    'fig4b_gear_length.png': figure_gear_length,
+    'stability_boundary.png': figure_stability_boundary,
+}
+
+
+def write_all(params: GearParameters, directory: Path) -> Dict[str, Path]:
+    """Write every figure into ``directory`` (created if missing); return name -> path."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = {}
+    for name, make in FIGURES.items():
+        make(params, directory / name)
+        written[name] = directory / name
+    return written

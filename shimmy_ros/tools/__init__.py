@@ -1,0 +1,1 @@
+"""Command-line tools of shimmy_ros (console entry points)."""
