@@ -26,7 +26,7 @@ The gyroscopic couples (5)-(7) are the v/R terms. They are switched separately:
 * vertical tire deformation, eq (7), ``I_pt/B v/R z_t_dot``: in (8) and (12).
 
 All functions here are compiled with numba and are pure: they read their arguments and
-return new values, never mutating state.
+return new values, never mutating state (:func:`rhs_into` writes only its output buffer).
 """
 
 import enum
@@ -109,6 +109,7 @@ class Coef(enum.IntEnum):
     G_TILT = 24      #: I_pw / R when the tilting couple (5) is on, else 0
     G_SWIVEL = 25    #: I_pw / R when the swivelling couple (6) is on, else 0
     G_VERT = 26      #: I_pt / (B R) when the vertical-deformation couple (7) is on, else 0
+    COS_TAU = 27     #: cos(tau), precomputed: it enters every evaluation
 
 
 N_COEFS = len(Coef)
@@ -152,6 +153,7 @@ def pack(params: GearParameters) -> np.ndarray:
     c[Coef.K2] = p.tire_c2_per_rad * p.tire_vertical_stiffness_n_per_m  # eq (10)
     c[Coef.K3] = p.tire_c3_n_per_rad3                                   # eq (10)
     c[Coef.E_EFF] = p.effective_caster_m                                # eq (13)
+    c[Coef.COS_TAU] = math.cos(p.rake_angle_rad)
     r = p.wheel_radius_m
     c[Coef.G_TILT] = p.wheel_polar_inertia_kg_m2 / r if p.gyroscopic_tilting else 0.0
     c[Coef.G_SWIVEL] = p.wheel_polar_inertia_kg_m2 / r if p.gyroscopic_swivelling else 0.0
@@ -160,7 +162,7 @@ def pack(params: GearParameters) -> np.ndarray:
     return c
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')
 def lateral_force(x, q, c):
     """F_R, the tire lateral force of eq (10), N."""
     alpha = x[State.ALPHA]
@@ -170,14 +172,14 @@ def lateral_force(x, q, c):
             + c[Coef.K3] * alpha ** 3)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')
 def strut_force(x, c):
     """F_s, the suspension part of the vertical force, eq (11), N."""
     return (c[Coef.C_S] * (x[State.Z_S_DOT] - x[State.Z_T_DOT])
             + c[Coef.K_S] * (x[State.Z_S] - x[State.Z_T]))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')
 def vertical_force(x, q, c):
     """F_v = K_t (q - A tau psi - z_t) + F_s, eq (11), N."""
     return (c[Coef.K_T] * (q - c[Coef.A_LAT] * c[Coef.TAU] * x[State.PSI] - x[State.Z_T])
@@ -191,6 +193,17 @@ def rhs(x, v, q, q_dot, c):
     x: state (State order); v: forward speed, m/s; q: runway elevation, m; q_dot: dq/dt, m/s;
     c: coefficient vector from :func:`pack`.
     """
+    dx = np.empty(9)
+    rhs_into(dx, x, v, q, q_dot, c)
+    return dx
+
+
+@numba.njit(cache=True)
+def rhs_into(dx, x, v, q, q_dot, c):
+    """Write dx/dt into ``dx`` (see :func:`rhs`); reads nothing else, keeps no state.
+
+    The allocation-free form used by the integrator's inner loop.
+    """
     psi = x[State.PSI]
     psi_dot = x[State.PSI_DOT]
     delta = x[State.DELTA]
@@ -202,7 +215,8 @@ def rhs(x, v, q, q_dot, c):
 
     tau = c[Coef.TAU]
     a_tau = c[Coef.A_LAT] * tau
-    theta = psi * math.cos(tau)                   # swivel angle, below eq (13)
+    cos_tau = c[Coef.COS_TAU]
+    theta = psi * cos_tau                         # swivel angle, below eq (13)
     f_r = lateral_force(x, q, c)                  # eq (10)
     f_s = strut_force(x, c)                       # eq (11), suspension part
     f_v = vertical_force(x, q, c)                 # eq (11)
@@ -211,7 +225,6 @@ def rhs(x, v, q, q_dot, c):
     gyro_swivel = c[Coef.G_SWIVEL] * v * delta_dot  # eq (6): I_pw v/R delta_dot
     gyro_vert = c[Coef.G_VERT] * v * z_t_dot      # eq (7): I_pt/B v/R z_t_dot
 
-    dx = np.empty(9)
     dx[State.PSI] = psi_dot
     dx[State.DELTA] = delta_dot
     dx[State.Z_T] = z_t_dot
@@ -225,7 +238,7 @@ def rhs(x, v, q, q_dot, c):
     #          - (v/R) I_pw psi' - F_v e_eff sin(theta) + l_g F_R cos(theta) cos(tau) = 0
     dx[State.DELTA_DOT] = -(c[Coef.C_DELTA] * delta_dot + c[Coef.K_DELTA] * delta - gyro_vert
                             - gyro_tilt - f_v * c[Coef.E_EFF] * math.sin(theta)
-                            + c[Coef.L_G] * f_r * math.cos(theta) * math.cos(tau)) / c[Coef.I_X]
+                            + c[Coef.L_G] * f_r * math.cos(theta) * cos_tau) / c[Coef.I_X]
     # eq (14): M_u z_t'' - C_s(z_s' - z_t') + C_t(z_t' - q') - K_s(z_s - z_t) + K_t(z_t - q)
     #          - (I_pw/B)(v/R) psi' - (I_pw/B)(v/R) delta' + K_t A tau psi = 0
     dx[State.Z_T_DOT] = -(-f_s + c[Coef.C_T] * (z_t_dot - q_dot) + c[Coef.K_T] * (z_t - q)
@@ -237,7 +250,6 @@ def rhs(x, v, q, q_dot, c):
     sigma = c[Coef.SIGMA]
     dx[State.ALPHA] = (v * (psi - alpha) + c[Coef.A_PATCH] * psi_dot
                        + c[Coef.L_G] * delta_dot) / sigma
-    return dx
 
 
 @numba.njit(cache=True)
@@ -300,7 +312,7 @@ def jacobian(v, c):
     row[State.DELTA] = c[Coef.K_DELTA]
     row[State.Z_T_DOT] = -g_vert
     row[State.PSI_DOT] = -g_tilt
-    row[State.ALPHA] = c[Coef.L_G] * k1 * math.cos(tau)
+    row[State.ALPHA] = c[Coef.L_G] * k1 * c[Coef.COS_TAU]
     jac[State.DELTA_DOT, :] = -row / c[Coef.I_X]
 
     row = -dfs                                      # eq (14)

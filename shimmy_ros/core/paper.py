@@ -12,7 +12,7 @@ from typing import List
 import numpy as np
 
 from shimmy_ros.core import stability
-from shimmy_ros.core.integrate import simulate_response
+from shimmy_ros.core.integrate import Status, simulate_response
 from shimmy_ros.core.parameters import GearParameters
 
 #: Critical velocity with the gyroscopic couples, section 5.1 / Fig 2(a): 61 km/h.
@@ -47,6 +47,8 @@ class Finding:
 
 def _peak(params: GearParameters, speed: float, t_from: float) -> float:
     r = simulate_response(params, speed, RESPONSE_DURATION_S)
+    if r.status != Status.OK:       # ran away past the model's limits: it grew
+        return float('inf')
     return float(np.max(np.abs(r.psi[r.time_s >= t_from])))
 
 

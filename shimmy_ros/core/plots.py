@@ -43,7 +43,9 @@ def figure_velocity(params: GearParameters, path: Path, speeds=None) -> None:
         amp = []
         for v in speeds:
             r = simulate_response(p, float(v), FIGURE_DURATION_S)
-            amp.append(np.max(np.abs(r.psi[r.time_s >= FIGURE_DURATION_S - 0.5])))
+            # a run that left the model's limits ends early: plot its largest angle
+            late = r.time_s >= min(FIGURE_DURATION_S, r.time_s[-1]) - 0.5
+            amp.append(np.max(np.abs(r.psi[late])))
         ax.semilogy(speeds * stability.MS_TO_KMH, np.degrees(amp), 'o-', ms=3, label=label)
     vc = stability.critical_velocity(params.with_gyroscopic(True))
     if vc.found:

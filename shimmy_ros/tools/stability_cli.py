@@ -109,8 +109,9 @@ def _describe(cv: dict) -> str:
             f'{cv["frequency_hz"]:.2f} Hz ({cv["kind"]})')
 
 
-def print_report(result: dict, out=sys.stdout) -> None:
+def print_report(result: dict, out=None) -> None:
     """Print the human-readable report."""
+    out = sys.stdout if out is None else out
     print(f'shimmy_ros {result["package_version"]}: stability of straight rolling', file=out)
     print(f'parameters: {result["parameter_file"]}', file=out)
     if result['overrides']:

@@ -1,0 +1,20 @@
+"""Test configuration: keep DDS on loopback and give each test run its own domain.
+
+Set before any test imports rclpy, and inherited by every process a test starts.
+"""
+
+import os
+import sys
+from pathlib import Path
+
+# Nothing may leave loopback: DDS discovery stays on localhost.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+# A domain of its own for this run (1-232), unless the caller chose one.
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 232))
+# ament_index lookups (message definitions, the installed package) find the environment.
+_prefix = sys.prefix
+_ament = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+if _prefix not in _ament:
+    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(_ament + [_prefix])
+
+REPO = Path(__file__).resolve().parents[1]

@@ -1,0 +1,73 @@
+"""shimmy_stability: the offline analysis command."""
+
+import json
+
+import pytest
+
+from shimmy_ros.tools import stability_cli
+
+
+def test_json_result_has_critical_velocities_sweep_and_parameters(capsys):
+    assert stability_cli.main(['--json', '--speeds', '10:30:10']) == 0
+    result = json.loads(capsys.readouterr().out)
+    with_gyro = result['critical_velocity']['with_gyroscopic']
+    assert with_gyro['speed_km_h'] == pytest.approx(with_gyro['speed_m_s'] * 3.6)
+    assert 60.5 <= with_gyro['speed_km_h'] <= 61.5
+    assert with_gyro['frequency_hz'] > 0 and with_gyro['kind'] == 'hopf'
+    assert result['critical_velocity']['without_gyroscopic']['speed_m_s'] is None
+    assert [row['speed_m_s'] for row in result['sweep']] == [10.0, 20.0, 30.0]
+    assert [row['verdict'] for row in result['sweep']] == ['decaying', 'growing', 'growing']
+    assert result['parameters']['aircraft_mass_kg'] == 1100.0
+    assert result['units']['aircraft_mass_kg'] == 'kg'
+
+
+def test_overrides_move_the_critical_velocity(capsys):
+    stability_cli.main(['--json'])
+    base = json.loads(capsys.readouterr().out)['critical_velocity']['as_configured']
+    stability_cli.main(['--json', '--set', 'aircraft_mass_kg=1400'])
+    heavy = json.loads(capsys.readouterr().out)
+    assert heavy['parameters']['aircraft_mass_kg'] == 1400.0
+    assert heavy['overrides'] == ['aircraft_mass_kg=1400']
+    assert heavy['critical_velocity']['as_configured']['speed_m_s'] < base['speed_m_s']
+
+
+def test_text_report(capsys):
+    assert stability_cli.main(['--speeds', '5:10:5']) == 0
+    out = capsys.readouterr().out
+    assert 'with all gyroscopic couples' in out and 'km/h' in out
+    assert 'none in the range' in out          # without the couples
+
+
+@pytest.mark.parametrize('args,fragment', [
+    (['--set', 'nope=1'], "unknown gear parameter 'nope'"),
+    (['--set', 'gear_length_m=-1'], "'gear_length_m' must be positive"),
+    (['missing.yaml'], 'cannot read gear parameter file'),
+])
+def test_errors_exit_2_with_the_bad_name(capsys, args, fragment):
+    assert stability_cli.main(args) == 2
+    assert fragment in capsys.readouterr().err
+
+
+def test_bad_speed_grid_is_an_argparse_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        stability_cli.main(['--speeds', '10:5:1'])
+    assert exc.value.code == 2
+    assert 'MIN <= MAX' in capsys.readouterr().err
+
+
+def test_figures_are_written_as_png(tmp_path, capsys):
+    assert stability_cli.main(['--figures', str(tmp_path), '--speeds', '10:10:1']) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(['fig2a_velocity.png', 'fig2b_mass.png', 'fig3_gyroscopic.png',
+                            'fig4a_wheel_inertia.png', 'fig4b_gear_length.png',
+                            'stability_boundary.png'])
+    for p in tmp_path.iterdir():
+        data = p.read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10_000
+
+
+def test_findings_flag_reports_all_six(capsys):
+    assert stability_cli.main(['--json', '--findings', '--speeds', '10:10:1']) == 0
+    findings = json.loads(capsys.readouterr().out)['findings']
+    assert [f['number'] for f in findings] == [1, 2, 3, 4, 5, 6]
+    assert all(f['passed'] for f in findings), [f for f in findings if not f['passed']]
