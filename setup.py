@@ -24,6 +24,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'gear_sim = shimmy_ros.ros.gear_sim:main',
             'shimmy_stability = shimmy_ros.tools.stability_cli:main',
         ],
     },

@@ -6,7 +6,15 @@ message names the offending key and value.
 
 
 class ShimmyError(Exception):
-    """Base class of every error raised by shimmy_ros."""
+    """Base class of every error raised by shimmy_ros.
+
+    ``kind`` optionally names the class of problem (for example ``'velocity_negative'``),
+    so that a caller can count rejections by kind.
+    """
+
+    def __init__(self, message: str, kind: str = ''):
+        super().__init__(message)
+        self.kind = kind
 
 
 class ParameterError(ShimmyError, ValueError):

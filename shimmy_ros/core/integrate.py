@@ -229,6 +229,12 @@ class Simulator:
         self.profile = profile if profile is not None else flat()
         self.reset()
 
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) the integrator now, not at the first step."""
+        integrate(self.state, self.distance_m, np.zeros(0), self.dt_s, self._coefficients,
+                  self.profile, 1)
+        model.rhs(self.state, 0.0, 0.0, 0.0, self._coefficients)
+
     def set_parameters(self, params: GearParameters) -> None:
         """Swap the gear parameters; the state is kept."""
         self.params = params
@@ -238,15 +244,20 @@ class Simulator:
         """Swap the runway profile; distance travelled is kept."""
         self.profile = profile
 
-    def reset(self, state: Optional[np.ndarray] = None, distance_m: float = 0.0) -> None:
-        """Return to straight rolling (or the given state) at t = 0."""
+    def reset(self, state: Optional[np.ndarray] = None, distance_m: float = 0.0,
+              keep_time: bool = False) -> None:
+        """Return to straight rolling (or the given state), at t = 0 and ``distance_m``.
+
+        ``keep_time`` keeps simulated time and distance running (a reset during a run).
+        """
         state = np.zeros(N_STATES) if state is None else np.array(state, dtype=float)
         if state.shape != (N_STATES,) or not np.all(np.isfinite(state)):
             raise InputError(f'initial state must be {N_STATES} finite values, got {state!r}')
         if not math.isfinite(distance_m):
             raise InputError(f'distance must be finite, got {distance_m!r} m')
-        self.steps = 0
-        self.distance_m = float(distance_m)
+        if not keep_time:
+            self.steps = 0
+            self.distance_m = float(distance_m)
         self.state = state
         self.status = Status.OK
         self.last_outputs = self.outputs()
@@ -296,7 +307,8 @@ class Simulator:
         self.distance_m = seg.distance_end_m
         self.steps += seg.steps_done
         self.status = seg.status
-        self.last_outputs = self.outputs()
+        recorded_last = seg.steps_done > 0 and seg.steps_done % every == 0
+        self.last_outputs = seg.outputs[-1] if recorded_last else self.outputs()
         return seg
 
 

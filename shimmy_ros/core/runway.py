@@ -72,24 +72,26 @@ class RunwayProfile:
 
 def _validate_table(s: np.ndarray, z: np.ndarray) -> None:
     if s.ndim != 1 or z.ndim != 1:
-        raise ProfileError(f'profile columns must be 1-D, got shapes {s.shape} and {z.shape}')
+        raise ProfileError(f'profile columns must be 1-D, got shapes {s.shape} and {z.shape}',
+                           'profile_malformed')
     if s.size != z.size:
-        raise ProfileError(f'profile has {s.size} distances but {z.size} elevations')
+        raise ProfileError(f'profile has {s.size} distances but {z.size} elevations',
+                           'profile_malformed')
     if s.size < 2:
-        raise ProfileError(f'profile needs at least 2 points, got {s.size}')
+        raise ProfileError(f'profile needs at least 2 points, got {s.size}', 'profile_empty')
     if s.size > MAX_PROFILE_POINTS:
         raise ProfileError(f'profile has {s.size} points, more than the limit of '
-                           f'{MAX_PROFILE_POINTS}')
+                           f'{MAX_PROFILE_POINTS}', 'profile_oversized')
     bad = np.flatnonzero(~np.isfinite(s) | ~np.isfinite(z))
     if bad.size:
         i = int(bad[0])
         raise ProfileError(f'profile point {i} is not finite: distance {s[i]!r} m, '
-                           f'elevation {z[i]!r} m')
+                           f'elevation {z[i]!r} m', 'profile_non_finite')
     steps = np.diff(s)
     if np.any(steps <= 0.0):
         i = int(np.flatnonzero(steps <= 0.0)[0])
         raise ProfileError(f'profile distances must increase strictly: point {i + 1} at '
-                           f'{s[i + 1]!r} m follows {s[i]!r} m')
+                           f'{s[i + 1]!r} m follows {s[i]!r} m', 'profile_non_monotonic')
 
 
 def from_points(distance_m, elevation_m, source: Optional[Dict[str, Any]] = None

@@ -1,0 +1,217 @@
+"""A gear run as a sequence of publish periods, with its inputs: no ROS, no clocks.
+
+:class:`GearSession` owns the :class:`Simulator` and everything a running node needs that is
+not about ROS: the node's own velocity source (a constant, or a take-off-roll ramp, both
+functions of simulated time), the external velocity with its hold rule, the runway profile,
+pause, reset and disturbances, the counts of rejected inputs, the shimmy amplitude and the
+stability verdict. A node, an offline run and a replay drive the same session, period by
+period, so their trajectories are the same for the same inputs.
+"""
+
+import collections
+import dataclasses
+import math
+from typing import Deque, Dict, Optional
+
+import numpy as np
+
+from shimmy_ros.core import model, stability
+from shimmy_ros.core.errors import InputError, ShimmyError
+from shimmy_ros.core.integrate import Simulator, Status, check_speed
+from shimmy_ros.core.model import State
+from shimmy_ros.core.parameters import GearParameters
+from shimmy_ros.core.runway import RunwayProfile, flat
+
+
+@dataclasses.dataclass(frozen=True)
+class SpeedSchedule:
+    """The node's own velocity source: ``constant`` or a take-off ``ramp``, m/s."""
+
+    kind: str                 # 'constant' | 'ramp'
+    constant_m_s: float
+    ramp_start_m_s: float
+    ramp_rate_m_s2: float
+    ramp_end_m_s: float
+
+    def __post_init__(self):
+        if self.kind not in ('constant', 'ramp'):
+            raise InputError(f"velocity source must be 'constant' or 'ramp', got {self.kind!r}")
+        for name in ('constant_m_s', 'ramp_start_m_s', 'ramp_end_m_s'):
+            check_speed(getattr(self, name))
+        if not (math.isfinite(self.ramp_rate_m_s2) and self.ramp_rate_m_s2 >= 0.0):
+            raise InputError(f'ramp rate must be finite and non-negative, got '
+                             f'{self.ramp_rate_m_s2!r} m/s^2')
+
+    def speeds(self, t0_s: float, dt_s: float, n: int) -> np.ndarray:
+        """Speed held over each of n steps starting at t0 (sampled at each step start)."""
+        if self.kind == 'constant':
+            return np.full(n, self.constant_m_s)
+        t = t0_s + dt_s * np.arange(n)
+        lo, hi = sorted((self.ramp_start_m_s, self.ramp_end_m_s))
+        sign = 1.0 if self.ramp_end_m_s >= self.ramp_start_m_s else -1.0
+        return np.clip(self.ramp_start_m_s + sign * self.ramp_rate_m_s2 * t, lo, hi)
+
+    def describe(self) -> str:
+        """One line for humans."""
+        if self.kind == 'constant':
+            return f'constant {self.constant_m_s:g} m/s'
+        return (f'ramp {self.ramp_start_m_s:g} -> {self.ramp_end_m_s:g} m/s at '
+                f'{self.ramp_rate_m_s2:g} m/s^2')
+
+
+@dataclasses.dataclass(frozen=True)
+class Sample:
+    """The state at the end of one publish period."""
+
+    time_s: float
+    state: np.ndarray
+    rates: np.ndarray
+    outputs: np.ndarray
+    speed_m_s: float
+    distance_m: float
+
+
+class GearSession:
+    """Simulation, inputs and bookkeeping of one gear run (see the module docstring)."""
+
+    def __init__(self, params: GearParameters, schedule: SpeedSchedule,
+                 profile: Optional[RunwayProfile] = None, dt_s: float = 1e-3,
+                 steps_per_period: int = 1, initial_disturbance_rad: float = 1e-3):
+        if steps_per_period < 1:
+            raise InputError(f'steps per period must be at least 1, got {steps_per_period!r}')
+        self.sim = Simulator(params, profile if profile is not None else flat(), dt_s)
+        self.schedule = schedule
+        self.steps_per_period = int(steps_per_period)
+        self.external_speed_m_s: Optional[float] = None
+        self.paused = False
+        self.rejections: Dict[str, int] = collections.Counter()
+        self.diverged_at_s: Optional[float] = None
+        self._peaks: Deque[float] = collections.deque(maxlen=self.periods_per_second)
+        self._verdict_cache = (None, None)
+        self._critical = stability.critical_velocity(params)
+        if initial_disturbance_rad:
+            self.sim.disturb(initial_disturbance_rad)
+        self.sim.warm_up()
+
+    # configuration ---------------------------------------------------------------------
+
+    @property
+    def period_s(self) -> float:
+        """Length of a publish period, s."""
+        return self.sim.dt_s * self.steps_per_period
+
+    @property
+    def periods_per_second(self) -> int:
+        """Publish periods in one second (at least one)."""
+        return max(1, int(round(1.0 / (self.sim.dt_s * self.steps_per_period))))
+
+    @property
+    def params(self) -> GearParameters:
+        """The gear parameters in use."""
+        return self.sim.params
+
+    @property
+    def critical(self) -> stability.CriticalVelocity:
+        """Critical velocity of the gear in use (recomputed when parameters change)."""
+        return self._critical
+
+    def set_parameters(self, params: GearParameters) -> None:
+        """Swap the gear parameters between periods; the state is kept."""
+        self.sim.set_parameters(params)
+        self._critical = stability.critical_velocity(params)
+        self._verdict_cache = (None, None)
+
+    def set_schedule(self, schedule: SpeedSchedule) -> None:
+        """Switch to the node's own velocity source (forgetting any external velocity)."""
+        self.schedule = schedule
+        self.external_speed_m_s = None
+
+    def set_profile(self, profile: RunwayProfile) -> None:
+        """Replace the runway profile; the distance travelled is kept."""
+        self.sim.set_profile(profile)
+
+    # inputs ------------------------------------------------------------------------------
+
+    def reject(self, error: ShimmyError) -> None:
+        """Count a rejected input by its kind."""
+        self.rejections[error.kind or type(error).__name__] += 1
+
+    def set_external_speed(self, speed_m_s: float) -> None:
+        """Use an external forward speed from now on (held until the next one)."""
+        self.external_speed_m_s = check_speed(speed_m_s)
+
+    @property
+    def velocity_source(self) -> str:
+        """'external' once a velocity message arrived, else the schedule's kind."""
+        return 'external' if self.external_speed_m_s is not None else self.schedule.kind
+
+    def speed_now(self) -> float:
+        """The forward speed the next step uses, m/s."""
+        if self.external_speed_m_s is not None:
+            return self.external_speed_m_s
+        return float(self.schedule.speeds(self.sim.time_s, self.sim.dt_s, 1)[0])
+
+    # control -----------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Back to straight rolling; time and distance keep running."""
+        self.sim.reset(keep_time=True)
+        self.diverged_at_s = None
+        self._peaks.clear()
+
+    def disturb(self, psi_rad: float) -> None:
+        """Add a shimmy-angle disturbance."""
+        if self.sim.status != Status.OK:
+            raise InputError('the simulation diverged: reset it before disturbing it',
+                             'disturb_while_diverged')
+        self.sim.disturb(psi_rad)
+
+    # stepping ----------------------------------------------------------------------------
+
+    @property
+    def diverged(self) -> bool:
+        """True once the state left the model's range (until reset)."""
+        return self.sim.status != Status.OK
+
+    def run_period(self) -> Optional[Sample]:
+        """Advance one publish period; None while paused or diverged (nothing to publish)."""
+        if self.paused or self.diverged:
+            return None
+        sim = self.sim
+        n = self.steps_per_period
+        if self.external_speed_m_s is not None:
+            speeds = np.full(n, self.external_speed_m_s)
+        else:
+            speeds = self.schedule.speeds(sim.time_s, sim.dt_s, n)
+        sim.advance_schedule(speeds, record_every=n)
+        if sim.status != Status.OK:
+            self.diverged_at_s = sim.time_s
+            return None
+        speed = float(speeds[-1])
+        state = sim.state
+        # eq (18) gives alpha_dot without the runway input; the other rates are states
+        rates = model.rhs(state, speed, 0.0, 0.0, sim._coefficients)
+        self._peaks.append(abs(float(state[State.PSI])))
+        return Sample(sim.time_s, state, rates, sim.last_outputs, speed, sim.distance_m)
+
+    # monitoring --------------------------------------------------------------------------
+
+    @property
+    def shimmy_amplitude_rad(self) -> float:
+        """Peak |psi| over the last second of simulated time, rad."""
+        return max(self._peaks) if self._peaks else abs(float(self.sim.state[State.PSI]))
+
+    def verdict(self) -> str:
+        """'diverged', else the linear verdict at the current speed: 'growing' or 'decaying'."""
+        if self.diverged:
+            return 'diverged'
+        return 'growing' if self.growth_rate_per_s() > 0.0 else 'decaying'
+
+    def growth_rate_per_s(self) -> float:
+        """Real part of the least stable eigenvalue at the current speed, 1/s."""
+        speed = max(self.speed_now(), stability.DEFAULT_SPEED_RANGE_M_S[0])
+        cached_speed, cached = self._verdict_cache
+        if cached_speed != speed:
+            cached = stability.least_stable(self.sim.params, speed).real
+            self._verdict_cache = (speed, cached)
+        return cached

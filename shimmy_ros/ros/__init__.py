@@ -1,0 +1,1 @@
+"""The ROS 2 layer: the gear_sim node and its parameter declarations."""

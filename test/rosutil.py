@@ -1,0 +1,156 @@
+"""Helpers for tests with real ROS 2 nodes over DDS on localhost.
+
+``start_gear_sim`` starts the node in its own process, in a namespace of its own; a
+:class:`Probe` is a test node (own rclpy context) that publishes inputs, collects decoded
+outputs and calls services, spinning an executor until a condition holds (never sleeping).
+"""
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from conftest import REPO
+from shimmy_ros.core import messages as msgs
+from shimmy_ros.core.cdr import MessageLibrary
+from shimmy_ros.ros.gear_sim import to_qos
+
+_counter = itertools.count()
+LIBRARY = MessageLibrary()
+
+
+class NodeProcess:
+    """A gear_sim process; ``stop`` ends it with a signal and returns the exit status."""
+
+    def __init__(self, args, log_path: Path, env=None):
+        self.log_path = log_path
+        self._log = open(log_path, 'wb')
+        self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT,
+                                     env=env, cwd=REPO)
+
+    def log(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def stop(self, sig=signal.SIGINT, timeout=20.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+
+def node_env():
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO)] + [p for p in env.get('PYTHONPATH', '')
+                                                       .split(os.pathsep) if p])
+    return env
+
+
+def start_gear_sim(tmp_path: Path, params=(), namespace=None, executable=None):
+    """Start gear_sim with ``-p`` overrides; returns (process, namespace)."""
+    ns = namespace or f'/t{os.getpid()}_{next(_counter)}'
+    cmd = executable or [sys.executable, '-m', 'shimmy_ros.ros.gear_sim']
+    args = list(cmd) + ['--ros-args', '-r', f'__ns:={ns}',
+                        '-p', f'record_dir:={tmp_path / "runs"}']
+    for p in params:
+        args += ['-p', p]
+    return NodeProcess(args, tmp_path / f'node{next(_counter)}.log', node_env()), ns
+
+
+class Probe:
+    """A test node: raw subscriptions decoded with the core codec, publishers, services."""
+
+    def __init__(self, namespace: str):
+        self.ns = namespace
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(f'probe{next(_counter)}', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received = {}
+        self._pubs = {}
+
+    def topic(self, key: str) -> str:
+        name = msgs.TOPICS[key].name
+        return name if name.startswith('/') else f'{self.ns}/{name}'
+
+    def subscribe(self, key: str, qos=None):
+        topic = msgs.TOPICS[key]
+        codec = LIBRARY.codec(topic.type_name)
+        store = self.received.setdefault(key, [])
+        cls = _msg_class(topic.type_name)
+        self.node.create_subscription(
+            cls, self.topic(key), lambda data: store.append((time.monotonic(), codec.decode(data))),
+            to_qos(qos or topic.qos), raw=True)
+        return store
+
+    def publisher(self, key: str, qos=None):
+        topic = msgs.TOPICS[key]
+        if key not in self._pubs:
+            self._pubs[key] = self.node.create_publisher(_msg_class(topic.type_name),
+                                                         self.topic(key), to_qos(qos or topic.qos))
+        return self._pubs[key]
+
+    def publish(self, key: str, message: dict, qos=None):
+        topic = msgs.TOPICS[key]
+        self.publisher(key, qos).publish(LIBRARY.codec(topic.type_name).encode(message))
+
+    def wait_matched(self, key: str, timeout=30.0):
+        """Spin until the node subscribes to our ``key`` publisher and publishes to ours."""
+        pub = self.publisher(key)
+        self.spin_until(lambda: pub.get_subscription_count() > 0, timeout, f'{key} matched')
+
+    def spin_until(self, predicate, timeout=15.0, what='condition'):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+            if predicate():
+                return
+        raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+    def spin_for(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, srv_type, name: str, request, timeout=10.0):
+        client = self.node.create_client(srv_type, f'{self.ns}/gear_sim/{name}')
+        self.spin_until(lambda: client.service_is_ready(), timeout, f'service {name}')
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f'response of {name}')
+        return future.result()
+
+    def diagnostics(self):
+        """The latest status values of this namespace's gear_sim, or None."""
+        for _, message in reversed(self.received.get('diagnostics', [])):
+            for status in message['status']:
+                if status['name'].startswith(f'{self.ns}/gear_sim'):
+                    return status
+        return None
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _msg_class(type_name: str):
+    pkg, _, typ = type_name.split('/')
+    module = __import__(f'{pkg}.msg', fromlist=[typ])
+    return getattr(module, typ)
+
+
+def values(status) -> dict:
+    return {kv['key']: kv['value'] for kv in status['values']}
