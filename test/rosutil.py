@@ -7,6 +7,7 @@ outputs and calls services, spinning an executor until a condition holds (never 
 
 import itertools
 import os
+import selectors
 import signal
 import subprocess
 import sys
@@ -154,3 +155,20 @@ def _msg_class(type_name: str):
 
 def values(status) -> dict:
     return {kv['key']: kv['value'] for kv in status['values']}
+
+
+def wait_for_output(proc: subprocess.Popen, text: str, timeout: float = 60.0) -> str:
+    """Read a child's stdout (a pipe) until ``text`` appears; returns what was read."""
+    seen = b''
+    selector = selectors.DefaultSelector()
+    selector.register(proc.stdout, selectors.EVENT_READ)
+    end = time.monotonic() + timeout
+    while text.encode() not in seen:
+        left = end - time.monotonic()
+        if left <= 0 or proc.poll() is not None:
+            raise AssertionError(f'no {text!r} from the process; it wrote:\n{seen.decode()}')
+        if selector.select(min(left, 0.5)):
+            chunk = os.read(proc.stdout.fileno(), 65536)
+            seen += chunk
+    selector.close()
+    return seen.decode(errors='replace')

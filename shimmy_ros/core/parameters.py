@@ -269,17 +269,18 @@ def load_parameters(path: Optional[Path] = None) -> GearParameters:
 def default_parameter_file() -> Path:
     """Return the path of the shipped default parameter set.
 
-    Looked up in the source tree, the Python prefix (pip install) and the ament index
-    (colcon install), in this order.
+    Looked up in the source tree, the ament index (colcon install) and the Python prefix
+    (pip install), in this order.
     """
-    candidates = [PACKAGE_CONFIG_DIR / DEFAULT_GEAR_FILE_NAME,
-                  Path(sys.prefix) / 'share' / 'shimmy_ros' / 'config' / DEFAULT_GEAR_FILE_NAME]
+    candidates = [PACKAGE_CONFIG_DIR / DEFAULT_GEAR_FILE_NAME]
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('shimmy_ros')) / 'config'
                           / DEFAULT_GEAR_FILE_NAME)
     except Exception:  # noqa: B902 - ament_index is optional for the core
         pass
+    candidates.append(Path(sys.prefix) / 'share' / 'shimmy_ros' / 'config'
+                      / DEFAULT_GEAR_FILE_NAME)
     for candidate in candidates:
         if candidate.is_file():
             return candidate
