@@ -26,6 +26,10 @@ setup(
         'console_scripts': [
             'gear_sim = shimmy_ros.ros.gear_sim:main',
             'shimmy_stability = shimmy_ros.tools.stability_cli:main',
+            'shimmy_simulate = shimmy_ros.tools.simulate_cli:main',
+            'shimmy_resimulate = shimmy_ros.tools.resimulate_cli:main',
+            'shimmy_report = shimmy_ros.tools.report_cli:main',
+            'shimmy_play = shimmy_ros.ros.play:main',
         ],
     },
 )

@@ -128,7 +128,8 @@ class RunWriter:
             self._writer.add_message(channel_id=channel_id, log_time=int(log_time_ns),
                                      data=data, publish_time=int(publish_time_ns
                                                                  if publish_time_ns is not None
-                                                                 else log_time_ns))
+                                                                 else log_time_ns),
+                                     sequence=self.messages & 0xFFFFFFFF)
             self.messages += 1
             now = time.monotonic()
             if now - self._last_flush >= self.flush_interval_s:
@@ -169,12 +170,18 @@ class RunWriter:
 
 @dataclasses.dataclass
 class RecordedChannel:
-    """One channel of a run file, with its messages as (log time ns, CDR bytes)."""
+    """One channel of a run file, with its messages as (log time ns, CDR bytes).
+
+    ``sequences`` holds each message's sequence number: the writer numbers messages in the
+    order they were written, across channels, so inputs with equal log times keep their
+    order of arrival.
+    """
 
     topic: str
     type_name: str
     metadata: Dict[str, str]
     messages: List[Tuple[int, bytes]] = dataclasses.field(default_factory=list)
+    sequences: List[int] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -233,6 +240,7 @@ def read_run(path: Path) -> RunFile:
                     channel = channels.get(record.channel_id)
                     if channel is not None:
                         channel.messages.append((record.log_time, bytes(record.data)))
+                        channel.sequences.append(record.sequence)
                 elif isinstance(record, Metadata):
                     metadata[record.name] = dict(record.metadata)
                 elif type(record).__name__ == 'Header':
@@ -248,7 +256,10 @@ def read_run(path: Path) -> RunFile:
                       f'last complete record', TruncatedRunWarning, stacklevel=2)
     by_topic = {c.topic: c for c in channels.values()}
     for channel in by_topic.values():
-        channel.messages.sort(key=lambda m: m[0])
+        order = sorted(range(len(channel.messages)),
+                       key=lambda i: (channel.messages[i][0], channel.sequences[i]))
+        channel.messages = [channel.messages[i] for i in order]
+        channel.sequences = [channel.sequences[i] for i in order]
     return RunFile(path, profile, metadata, by_topic, complete)
 
 

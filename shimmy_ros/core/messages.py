@@ -13,6 +13,7 @@ from above, the sense of psi).
 """
 
 import dataclasses
+import json
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -28,6 +29,7 @@ TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 PATH = 'nav_msgs/msg/Path'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+STRING = 'std_msgs/msg/String'
 
 #: Joint names of ``gear_states``: the five generalised coordinates, then the wheel spin.
 JOINT_NAMES = ('psi', 'delta', 'z_t', 'z_s', 'lambda', 'wheel')
@@ -88,6 +90,8 @@ TOPICS = {
                    'simulated time, when the node is the time source'),
     'diagnostics': Topic('/diagnostics', DIAGNOSTIC_ARRAY, STREAM, 'out',
                          'about 1 Hz: timing, inputs, rejections, stability verdict'),
+    'events': Topic('~/events', STRING, Qos('reliable', 'volatile', 100), 'out',
+                    'JSON: resets, disturbances, parameter changes (what a replay needs)'),
 }
 
 
@@ -134,6 +138,19 @@ def tire_wrench(time_ns: int, outputs: np.ndarray) -> dict:
             'torque': {'x': zero, 'y': zero, 'z': float(outputs[Output.STRUT_MOMENT])},
         },
     }
+
+
+def sample_messages(time_ns: int, sample, params) -> List[Tuple[str, dict]]:
+    """The messages of one published period: (topic key, message) pairs."""
+    return [('gear_states', joint_state(time_ns, sample.state, sample.rates, sample.speed_m_s,
+                                        sample.distance_m, params.wheel_radius_m,
+                                        params.relaxation_length_m)),
+            ('tire_wrench', tire_wrench(time_ns, sample.outputs))]
+
+
+def event(kind: str, **fields) -> dict:
+    """An ``events`` message: std_msgs/String with a JSON object {"event": kind, ...}."""
+    return {'data': json.dumps(dict(event=kind, **fields), sort_keys=True)}
 
 
 def clock(time_ns: int) -> dict:

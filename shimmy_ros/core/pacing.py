@@ -7,9 +7,8 @@ beyond ``max_catch_up`` periods the excess is skipped and counted, and the sched
 re-based so that the simulation does not race to catch up minutes later.
 """
 
-import collections
 import math
-from typing import Deque, Dict
+from typing import Dict
 
 import numpy as np
 
@@ -17,7 +16,7 @@ import numpy as np
 class Pacer:
     """Maps elapsed reference time to the number of publish periods to run now."""
 
-    def __init__(self, period_s: float, max_catch_up: int = 1000, history: int = 100_000):
+    def __init__(self, period_s: float, max_catch_up: int = 1000, history: int = 60_000):
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f'period must be positive, got {period_s!r} s')
         self.period_s = float(period_s)
@@ -27,7 +26,9 @@ class Pacer:
         self.ticks = 0
         self.late_ticks = 0      # ticks that had to run more than one period
         self.skipped = 0         # periods dropped because more than max_catch_up were due
-        self.lateness_s: Deque[float] = collections.deque(maxlen=history)
+        # the latest lateness samples, s, in a ring preallocated once (no growth in a long run)
+        self._lateness = np.zeros(history)
+        self._count = 0
 
     def due(self, elapsed_s: float) -> int:
         """Number of periods to run at ``elapsed_s``; records the tick's lateness."""
@@ -37,7 +38,9 @@ class Pacer:
         if n <= 0:
             return 0
         # lateness: how long after the newest due period's deadline this tick came
-        self.lateness_s.append(max(0.0, elapsed_s - (target + self.offset) * self.period_s))
+        self._lateness[self._count % self._lateness.size] = max(
+            0.0, elapsed_s - (target + self.offset) * self.period_s)
+        self._count += 1
         if n > 1:
             self.late_ticks += 1
         if n > self.max_catch_up:
@@ -57,8 +60,8 @@ class Pacer:
 
     def lateness_stats(self) -> Dict[str, float]:
         """p50, p99 and max tick lateness, s (zeros before the first tick)."""
-        if not self.lateness_s:
+        if not self._count:
             return {'p50': 0.0, 'p99': 0.0, 'max': 0.0}
-        a = np.fromiter(self.lateness_s, float)
+        a = self._lateness[:min(self._count, self._lateness.size)]
         return {'p50': float(np.percentile(a, 50)), 'p99': float(np.percentile(a, 99)),
                 'max': float(a.max())}

@@ -207,3 +207,23 @@ def welch_psd(profile: RunwayProfile, segment_m: float = 200.0) -> Tuple[np.ndar
     spacing = float(np.mean(np.diff(profile.distance_m)))
     nperseg = min(int(round(segment_m / spacing)), profile.distance_m.size)
     return welch(profile.elevation_m, fs=1.0 / spacing, nperseg=nperseg, detrend='constant')
+
+
+def from_settings(settings: Dict[str, Any]) -> RunwayProfile:
+    """The built-in profile chosen by ``runway.*`` settings (the node's parameter names)."""
+    kind = settings['runway.kind']
+    if kind == 'flat':
+        return flat()
+    if kind == 'bump':
+        return cosine_bump(settings['runway.bump_height_m'], settings['runway.bump_length_m'],
+                           settings['runway.bump_start_m'])
+    if kind == 'iso8608':
+        return iso8608(settings['runway.iso_class'], settings['runway.seed'],
+                       settings['runway.length_m'])
+    if kind == 'csv':
+        if not settings.get('runway.csv_file'):
+            raise ProfileError("runway.kind is 'csv' but runway.csv_file is empty",
+                               'profile_settings')
+        return from_csv(Path(settings['runway.csv_file']))
+    raise ProfileError(f"runway.kind must be flat, bump, iso8608 or csv, got {kind!r}",
+                       'profile_settings')

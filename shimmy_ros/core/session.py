@@ -166,6 +166,21 @@ class GearSession:
                              'disturb_while_diverged')
         self.sim.disturb(psi_rad)
 
+    def snapshot(self) -> dict:
+        """What a replay needs to continue from here (JSON-ready)."""
+        return {'steps': self.sim.steps, 'sim_time_s': self.sim.time_s,
+                'distance_m': self.sim.distance_m, 'state': [float(x) for x in self.sim.state],
+                'status': self.sim.status.name, 'external_speed_m_s': self.external_speed_m_s,
+                'schedule': dataclasses.asdict(self.schedule)}
+
+    def restore(self, snapshot: dict) -> None:
+        """Continue from a :meth:`snapshot` (the initial disturbance is in its state)."""
+        self.sim.reset(np.array(snapshot['state'], dtype=float), snapshot['distance_m'])
+        self.sim.steps = int(snapshot['steps'])
+        self.sim.status = Status[snapshot['status']]
+        self.external_speed_m_s = snapshot['external_speed_m_s']
+        self.schedule = SpeedSchedule(**snapshot['schedule'])
+
     # stepping ----------------------------------------------------------------------------
 
     @property

@@ -60,21 +60,6 @@ def to_qos(qos: msgs.Qos) -> QoSProfile:
                     else DurabilityPolicy.VOLATILE))
 
 
-def build_profile(p: Dict) -> runway.RunwayProfile:
-    """The built-in runway profile chosen by the ``runway.*`` parameters."""
-    kind = p['runway.kind']
-    if kind == 'flat':
-        return runway.flat()
-    if kind == 'bump':
-        return runway.cosine_bump(p['runway.bump_height_m'], p['runway.bump_length_m'],
-                                  p['runway.bump_start_m'])
-    if kind == 'iso8608':
-        return runway.iso8608(p['runway.iso_class'], p['runway.seed'], p['runway.length_m'])
-    if not p['runway.csv_file']:
-        raise StartupError("runway.kind is 'csv' but runway.csv_file is empty")
-    return runway.from_csv(Path(p['runway.csv_file']))
-
-
 def schedule_from(p: Dict) -> SpeedSchedule:
     """The node's own velocity source from the ``velocity*`` parameters."""
     return SpeedSchedule(p['velocity_source'], p['velocity.constant_m_s'],
@@ -102,7 +87,7 @@ class GearSimNode(Node):
             if steps < 1 or abs(steps * dt * rate - 1.0) > 1e-6:
                 raise StartupError(f'publish period 1/{rate:g} Hz is not a whole number of '
                                    f'model steps of {dt:g} s')
-            profile = build_profile(self.p)
+            profile = runway.from_settings(self.p)
             self.session = GearSession(params, schedule_from(self.p), profile, dt, steps,
                                        self.p['initial_disturbance_rad'])
         except ShimmyError as exc:
@@ -122,7 +107,7 @@ class GearSimNode(Node):
 
         self._codecs = {t.name: self.library.codec(t.type_name) for t in msgs.TOPICS.values()}
         self._pub = {}
-        for key in ('gear_states', 'tire_wrench', 'clock', 'diagnostics'):
+        for key in ('gear_states', 'tire_wrench', 'clock', 'diagnostics', 'events'):
             topic = msgs.TOPICS[key]
             if key == 'clock' and not self.publish_clock:
                 continue
@@ -131,6 +116,7 @@ class GearSimNode(Node):
         self._names = {key: pub.topic_name for key, pub in self._pub.items()}
         self.velocity_received_ns: Optional[int] = None
         self.profile_received_ns: Optional[int] = None
+        self._profile_bytes: Optional[bytes] = None
         for key, handler in (('velocity', self._on_velocity),
                              ('runway_profile', self._on_profile)):
             topic = msgs.TOPICS[key]
@@ -272,11 +258,14 @@ class GearSimNode(Node):
         self.recorder.write(name, log_ns, data)
 
     def _publish_sample(self, sample, stamp_ns: int) -> None:
-        params = self.session.params
-        self._publish('gear_states', msgs.joint_state(
-            stamp_ns, sample.state, sample.rates, sample.speed_m_s, sample.distance_m,
-            params.wheel_radius_m, params.relaxation_length_m), stamp_ns)
-        self._publish('tire_wrench', msgs.tire_wrench(stamp_ns, sample.outputs), stamp_ns)
+        for key, message in msgs.sample_messages(stamp_ns, sample, self.session.params):
+            self._publish(key, message, stamp_ns)
+
+    def _event(self, kind: str, **fields) -> None:
+        """Publish and record a state-changing event (what a replay must repeat)."""
+        now = self.now_ns()
+        self._publish('events', msgs.event(kind, sim_time_s=self.session.sim.time_s, **fields),
+                      now)
 
     # inputs ------------------------------------------------------------------------------------
 
@@ -306,6 +295,7 @@ class GearSimNode(Node):
             self._reject(exc, 'runway profile')
             return
         self.session.set_profile(profile)
+        self._profile_bytes = data
         self.profile_received_ns = self.steady.now().nanoseconds
         self.profile_source = json.dumps(profile.source, sort_keys=True)
         self.get_logger().info(f'runway profile received: {len(profile.distance_m)} points '
@@ -359,6 +349,7 @@ class GearSimNode(Node):
     def _apply_parameters(self, parameters) -> None:
         gear, schedule, node = self._candidate([])
         names = {p.name for p in parameters}
+        self._event('parameters', changes={p.name: p.value for p in parameters})
         if any(n.startswith('gear.') for n in names):
             self.session.set_parameters(gear)
             self.get_logger().info(f'gear parameters changed: critical velocity '
@@ -373,6 +364,7 @@ class GearSimNode(Node):
 
     def _srv_reset(self, request, response):
         self.session.reset()
+        self._event('reset')
         self._divergence_logged = False
         response.success = True
         response.message = f'reset to straight rolling at t = {self.session.sim.time_s:.3f} s'
@@ -386,6 +378,7 @@ class GearSimNode(Node):
         except ShimmyError as exc:
             response.success, response.message = False, str(exc)
             return response
+        self._event('disturb', psi_rad=psi)
         response.success = True
         response.message = f'psi += {psi:g} rad at t = {self.session.sim.time_s:.3f} s'
         return response
@@ -413,6 +406,8 @@ class GearSimNode(Node):
         except ShimmyError as exc:
             self.get_logger().error(f'cannot record, the simulation goes on without: {exc}')
             return False
+        if self._profile_bytes is not None:      # the profile in use came from the topic
+            self.recorder.write(self._names['runway_profile'], self.now_ns(), self._profile_bytes)
         self.get_logger().info(f'recording to {path}')
         return True
 
@@ -425,7 +420,8 @@ class GearSimNode(Node):
                 'topics': self._names, 'model_step_s': self.session.sim.dt_s,
                 'steps_per_period': self.session.steps_per_period,
                 'initial_disturbance_rad': self.p['initial_disturbance_rad'],
-                'sim_time_at_start_s': self.session.sim.time_s}
+                'epoch_ns': self.epoch_ns, 'period_s': self.session.period_s,
+                'start': self.session.snapshot()}
 
     # diagnostics -------------------------------------------------------------------------------
 

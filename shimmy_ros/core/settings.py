@@ -1,0 +1,78 @@
+"""The settings of a gear run, as the node's ROS parameters name them (no ROS here).
+
+The ROS layer declares them (:mod:`shimmy_ros.ros.node_params`); offline runs and replays
+use the same names and defaults, so every run file's metadata has one shape.
+"""
+
+import dataclasses
+from typing import Any, Dict, Optional, Tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeParam:
+    """One declared parameter."""
+
+    name: str
+    default: Any
+    description: str
+    read_only: bool = True
+    limits: Optional[Tuple[float, float]] = None
+    choices: Optional[Tuple[str, ...]] = None
+
+
+NODE_PARAMS = [
+    NodeParam('gear_file', '', 'gear parameter YAML; empty: the shipped light-aircraft set'),
+    NodeParam('publish_rate_hz', 200.0, 'rate of gear_states / tire_wrench, Hz',
+              limits=(1.0, 1000.0)),
+    NodeParam('model_step_s', 0.001, 'fixed RK4 step, s; the publish period must be a '
+              'whole number of steps', limits=(1e-4, 0.01)),
+    NodeParam('as_fast_as_possible', False, 'batch mode: run faster than real time and '
+              'publish /clock (ignored when use_sim_time is true)'),
+    NodeParam('publish_clock', False, 'publish /clock in real-time mode too'),
+    NodeParam('wait_for_subscribers', 0, 'as fast as possible: start once gear_states has this '
+              'many subscribers, and pace the run by their acknowledgements (so a batch '
+              'consumer misses nothing)', limits=(0, 100)),
+    NodeParam('duration_s', 0.0, 'end the run after this much simulated time, s (0: never)',
+              limits=(0.0, 1e7)),
+    NodeParam('velocity_source', 'constant', "the node's own speed until a velocity message "
+              "arrives: 'constant' or 'ramp' (setting it drops the external speed)",
+              read_only=False, choices=('constant', 'ramp')),
+    NodeParam('velocity.constant_m_s', 15.0, 'constant forward speed, m/s', read_only=False,
+              limits=(0.0, 150.0)),
+    NodeParam('velocity.ramp_start_m_s', 0.0, 'take-off roll: start speed, m/s',
+              read_only=False, limits=(0.0, 150.0)),
+    NodeParam('velocity.ramp_rate_m_s2', 1.0, 'take-off roll: acceleration, m/s^2',
+              read_only=False, limits=(0.0, 20.0)),
+    NodeParam('velocity.ramp_end_m_s', 30.0, 'take-off roll: final speed, m/s',
+              read_only=False, limits=(0.0, 150.0)),
+    NodeParam('velocity_timeout_s', 0.5, 'an external velocity older than this is stale: '
+              'it is held, and diagnostics warn', read_only=False, limits=(0.001, 3600.0)),
+    NodeParam('max_input_speed_m_s', 150.0, 'velocity messages above this are rejected, m/s',
+              read_only=False, limits=(1.0, 1000.0)),
+    NodeParam('initial_disturbance_rad', 0.001, 'shimmy-angle disturbance at start (paper: '
+              '0.001 rad)', limits=(-0.5, 0.5)),
+    NodeParam('disturbance_rad', 0.001, 'shimmy-angle disturbance applied by ~/disturb, rad',
+              read_only=False, limits=(-0.5, 0.5)),
+    NodeParam('runway.kind', 'flat', "built-in profile: 'flat', 'bump', 'iso8608' or 'csv' "
+              "(a runway_profile message replaces it)", choices=('flat', 'bump', 'iso8608', 'csv')),
+    NodeParam('runway.bump_height_m', 0.03, '1-cosine bump height, m', limits=(-1.0, 1.0)),
+    NodeParam('runway.bump_length_m', 1.0, '1-cosine bump length, m', limits=(0.01, 1000.0)),
+    NodeParam('runway.bump_start_m', 20.0, '1-cosine bump start distance, m',
+              limits=(0.0, 1e6)),
+    NodeParam('runway.iso_class', 'C', 'ISO 8608 roughness class A-H',
+              choices=tuple('ABCDEFGH')),
+    NodeParam('runway.seed', 1, 'ISO 8608 random seed', limits=(0, 2 ** 31 - 1)),
+    NodeParam('runway.length_m', 5000.0, 'ISO 8608 profile length, m', limits=(1.0, 10000.0)),
+    NodeParam('runway.csv_file', '', 'CSV profile (distance_m,elevation_m)'),
+    NodeParam('runway.max_points', 200_000, 'runway_profile messages with more poses are '
+              'rejected', read_only=False, limits=(2, 200_000)),
+    NodeParam('record', True, 'record the run to MCAP from the start (~/record toggles it)'),
+    NodeParam('record_dir', 'shimmy_runs', 'directory for run files (created if missing)'),
+    NodeParam('record_flush_interval_s', 1.0, 'close a chunk and sync the file at least this '
+              'often, s: the most a crash can lose', limits=(0.05, 60.0)),
+]
+
+
+def defaults() -> Dict[str, Any]:
+    """{name: default} of every run setting."""
+    return {p.name: p.default for p in NODE_PARAMS}

@@ -1,0 +1,105 @@
+"""shimmy_report: analyse run files (MCAP) and report the shimmy of each run.
+
+Per run: speed range, peak shimmy angle, growth rate and dominant frequency of the shimmy
+mode, the speed at which oscillations start to grow, and the verdict. Optionally writes a
+JSON or CSV summary, PNG plots (runs overlaid), and a comparison of two runs.
+"""
+
+import argparse
+import csv
+import json
+import sys
+import warnings
+from pathlib import Path
+
+from shimmy_ros.core import analysis
+from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.core.mcap_io import TruncatedRunWarning
+
+EPILOG = """examples:
+  shimmy_report shimmy_runs/gear_sim_*.mcap
+  shimmy_report run.mcap --json summary.json --plots plots/
+  shimmy_report before.mcap after.mcap --compare
+"""
+FIELDS = ['run', 'samples', 'duration_s', 'speed_min_m_s', 'speed_max_m_s',
+          'peak_shimmy_angle_rad', 'peak_lateral_force_n', 'growth_rate_per_s', 'frequency_hz',
+          'estimate_speed_m_s', 'estimate_window_s', 'onset_speed_m_s', 'verdict']
+
+
+def build_parser():
+    """The command-line interface."""
+    parser = argparse.ArgumentParser(prog='shimmy_report', description=__doc__.split('\n\n')[0],
+                                     epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('runs', nargs='+', type=Path, help='run files (.mcap)')
+    parser.add_argument('--json', type=Path, metavar='FILE', help="write the summary as JSON "
+                        "('-' for standard output)")
+    parser.add_argument('--csv', type=Path, metavar='FILE', help='write the summary as CSV')
+    parser.add_argument('--plots', type=Path, metavar='DIR', help='write PNG plots to DIR')
+    parser.add_argument('--compare', action='store_true', help='compare the first two runs')
+    return parser
+
+
+def _fmt(value, unit='', scale=1.0, digits=3):
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value * scale:.{digits}f}{unit}'
+    return str(value)
+
+
+def main(argv=None) -> int:
+    """Entry point of ``shimmy_report``."""
+    args = build_parser().parse_args(argv)
+    if args.compare and len(args.runs) < 2:
+        print('shimmy_report: error: --compare needs two runs', file=sys.stderr)
+        return 2
+    series, summaries = [], []
+    for path in args.runs:
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter('always', TruncatedRunWarning)
+                s = analysis.load_series(path)
+            for w in caught:
+                print(f'shimmy_report: warning: {w.message}', file=sys.stderr)
+        except (ShimmyError, OSError, ValueError) as exc:
+            print(f'shimmy_report: error: {path}: {exc}', file=sys.stderr)
+            return 2
+        series.append(s)
+        summaries.append(analysis.summarize(s))
+    result = {'runs': summaries}
+    if args.compare:
+        result['comparison'] = analysis.compare(summaries[0], summaries[1])
+    if args.json is not None:
+        text = json.dumps(result, indent=2)
+        if str(args.json) == '-':
+            print(text)
+        else:
+            args.json.write_text(text + '\n')
+    if args.csv is not None:
+        with open(args.csv, 'w', newline='') as handle:
+            writer = csv.DictWriter(handle, fieldnames=FIELDS)
+            writer.writeheader()
+            for row in summaries:
+                writer.writerow({k: row.get(k) for k in FIELDS})
+    if str(args.json) != '-':
+        for r in summaries:
+            print(f'{r["run"]}: {r["verdict"]}; speed {_fmt(r["speed_min_m_s"], digits=1)}-'
+                  f'{_fmt(r["speed_max_m_s"], " m/s", digits=1)}; peak psi '
+                  f'{_fmt(r["peak_shimmy_angle_rad"], " mrad", 1e3)}; growth '
+                  f'{_fmt(r["growth_rate_per_s"], " 1/s")} at {_fmt(r["frequency_hz"], " Hz", digits=2)}'
+                  f' (at {_fmt(r["estimate_speed_m_s"], " m/s", digits=2)}); onset '
+                  f'{_fmt(r["onset_speed_m_s"], " m/s", digits=2)}')
+        if args.compare:
+            c = result['comparison']
+            deltas = ', '.join(f'{k[6:]} {v:+.4g}' for k, v in c.items() if k.startswith('delta_'))
+            print(f'compare {c["runs"][1]} - {c["runs"][0]}: {deltas}; verdicts '
+                  f'{c["verdicts"][0]} -> {c["verdicts"][1]}')
+    if args.plots is not None:
+        for path in analysis.write_plots(series, args.plots):
+            print(f'wrote {path}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

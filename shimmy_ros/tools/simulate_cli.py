@@ -1,0 +1,144 @@
+"""shimmy_simulate: simulate a scenario offline (no ROS graph) into a run file (MCAP).
+
+The run file has the node's format: gear_states, tire_wrench, /clock and the inputs, with
+the metadata a re-simulation needs. Time stamps are simulated time from zero.
+"""
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from shimmy_ros.core import runway
+from shimmy_ros.core.cdr import MessageLibrary
+from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.core.mcap_io import RunWriter, new_run_path
+from shimmy_ros.core.parameters import apply_overrides, default_parameter_file, load_parameters
+from shimmy_ros.core.replay import OFFLINE_TOPICS, Progress, RunEngine, run_metadata, schedule_from
+from shimmy_ros.core.session import GearSession
+from shimmy_ros.core.settings import defaults
+
+EPILOG = """examples:
+  shimmy_simulate --speed 20 --duration 10 -o run.mcap        # the paper's case above onset
+  shimmy_simulate --ramp 0:1:30 --duration 35                 # take-off roll through onset
+  shimmy_simulate --runway iso8608:C:7 --speed 15 --set aircraft_mass_kg=1300
+  shimmy_simulate --runway bump:0.03:1.0:20 --speed 10 --duration 5
+"""
+
+
+def _ramp(text):
+    try:
+        start, rate, end = (float(x) for x in text.split(':'))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected START:RATE:END (m/s, m/s^2, m/s), got '
+                                         f'{text!r}') from None
+    return start, rate, end
+
+
+def _runway(text):
+    parts = text.split(':')
+    kind = parts[0]
+    try:
+        if kind == 'flat' and len(parts) == 1:
+            return {'runway.kind': 'flat'}
+        if kind == 'bump' and len(parts) == 4:
+            h, length, start = (float(x) for x in parts[1:])
+            return {'runway.kind': 'bump', 'runway.bump_height_m': h,
+                    'runway.bump_length_m': length, 'runway.bump_start_m': start}
+        if kind == 'iso8608' and len(parts) in (3, 4):
+            out = {'runway.kind': 'iso8608', 'runway.iso_class': parts[1].upper(),
+                   'runway.seed': int(parts[2])}
+            if len(parts) == 4:
+                out['runway.length_m'] = float(parts[3])
+            return out
+        if kind == 'csv' and len(parts) == 2:
+            return {'runway.kind': 'csv', 'runway.csv_file': str(Path(parts[1]).resolve())}
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(
+        f'runway must be flat, bump:HEIGHT:LENGTH:START, iso8608:CLASS:SEED[:LENGTH] or '
+        f'csv:FILE, got {text!r}')
+
+
+def build_parser():
+    """The command-line interface."""
+    parser = argparse.ArgumentParser(prog='shimmy_simulate', description=__doc__.split('\n\n')[0],
+                                     epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--params', type=Path, help='gear parameter YAML (default: shipped set)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME=VALUE', help='override a gear parameter (repeatable)')
+    speed = parser.add_mutually_exclusive_group()
+    speed.add_argument('--speed', type=float, default=None, metavar='M_S',
+                       help='constant forward speed, m/s (default 15)')
+    speed.add_argument('--ramp', type=_ramp, metavar='START:RATE:END',
+                       help='take-off roll: start m/s, acceleration m/s^2, final m/s')
+    parser.add_argument('--runway', type=_runway, default={'runway.kind': 'flat'},
+                        help='flat (default), bump:H:L:START, iso8608:CLASS:SEED[:LENGTH], '
+                             'csv:FILE (distance_m,elevation_m)')
+    parser.add_argument('--duration', type=float, default=10.0, help='simulated seconds')
+    parser.add_argument('--rate', type=float, default=1000.0, help='output rate, Hz')
+    parser.add_argument('--step', type=float, default=0.001, help='RK4 step, s')
+    parser.add_argument('--disturbance', type=float, default=0.001,
+                        help='initial shimmy-angle disturbance, rad (paper: 0.001)')
+    out = parser.add_mutually_exclusive_group()
+    out.add_argument('-o', '--output', type=Path, help='run file to write (must not exist)')
+    out.add_argument('--out-dir', type=Path, default=Path('shimmy_runs'),
+                     help='directory for a new timestamped run file (default shimmy_runs)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point of ``shimmy_simulate``."""
+    args = build_parser().parse_args(argv)
+    node = defaults()
+    node.update(args.runway)
+    node['publish_rate_hz'] = args.rate
+    node['model_step_s'] = args.step
+    node['initial_disturbance_rad'] = args.disturbance
+    node['duration_s'] = args.duration
+    if args.ramp:
+        node['velocity_source'] = 'ramp'
+        (node['velocity.ramp_start_m_s'], node['velocity.ramp_rate_m_s2'],
+         node['velocity.ramp_end_m_s']) = args.ramp
+    else:
+        node['velocity_source'] = 'constant'
+        node['velocity.constant_m_s'] = 15.0 if args.speed is None else args.speed
+    try:
+        gear_file = args.params or default_parameter_file()
+        node['gear_file'] = str(gear_file)
+        params = apply_overrides(load_parameters(gear_file), args.overrides)
+        steps = round(1.0 / (args.rate * args.step))
+        if steps < 1 or abs(steps * args.step * args.rate - 1.0) > 1e-6:
+            raise ShimmyError(f'output period 1/{args.rate:g} Hz is not a whole number of '
+                              f'steps of {args.step:g} s')
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ShimmyError(f'duration must be positive, got {args.duration!r} s')
+        session = GearSession(params, schedule_from(node), runway.from_settings(node),
+                              args.step, steps, args.disturbance)
+        library = MessageLibrary()
+        path = args.output or new_run_path(args.out_dir, 'shimmy_simulate')
+        meta = run_metadata(session, node, 0, OFFLINE_TOPICS, 'offline',
+                            {'gear_file': str(gear_file), 'overrides': list(args.overrides)})
+        writer = RunWriter(path, meta, library, exclusive_suffix=args.output is None)
+        n = int(round(args.duration / session.period_s))
+        try:
+            engine = RunEngine(session, node, 0, writer, OFFLINE_TOPICS, library)
+            bar = Progress(args.duration, 'simulating', not args.quiet)
+            published = engine.run(n, progress=bar)
+            bar.done(session.sim.time_s)
+        finally:
+            writer.close()
+    except (ShimmyError, OSError) as exc:
+        print(f'shimmy_simulate: error: {exc}', file=sys.stderr)
+        return 2
+    vc = session.critical
+    status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
+    print(f'wrote {writer.path}: {published} periods at {args.rate:g} Hz, '
+          f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
