@@ -29,11 +29,11 @@ LIBRARY = MessageLibrary()
 class NodeProcess:
     """A gear_sim process; ``stop`` ends it with a signal and returns the exit status."""
 
-    def __init__(self, args, log_path: Path, env=None):
+    def __init__(self, args, log_path: Path, env=None, preexec_fn=None):
         self.log_path = log_path
         self._log = open(log_path, 'wb')
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT,
-                                     env=env, cwd=REPO)
+                                     env=env, cwd=REPO, preexec_fn=preexec_fn)
 
     def log(self) -> str:
         if not self._log.closed:
@@ -59,7 +59,8 @@ def node_env():
     return env
 
 
-def start_gear_sim(tmp_path: Path, params=(), namespace=None, executable=None):
+def start_gear_sim(tmp_path: Path, params=(), namespace=None, executable=None,
+                   preexec_fn=None):
     """Start gear_sim with ``-p`` overrides; returns (process, namespace)."""
     ns = namespace or f'/t{os.getpid()}_{next(_counter)}'
     cmd = executable or [sys.executable, '-m', 'shimmy_ros.ros.gear_sim']
@@ -67,7 +68,8 @@ def start_gear_sim(tmp_path: Path, params=(), namespace=None, executable=None):
                         '-p', f'record_dir:={tmp_path / "runs"}']
     for p in params:
         args += ['-p', p]
-    return NodeProcess(args, tmp_path / f'node{next(_counter)}.log', node_env()), ns
+    return NodeProcess(args, tmp_path / f'node{next(_counter)}.log', node_env(),
+                       preexec_fn), ns
 
 
 class Probe:
@@ -85,6 +87,8 @@ class Probe:
 
     def topic(self, key: str) -> str:
         name = msgs.TOPICS[key].name
+        if name.startswith('~/'):
+            return f'{self.ns}/gear_sim/{name[2:]}'
         return name if name.startswith('/') else f'{self.ns}/{name}'
 
     def subscribe(self, key: str, qos=None):

@@ -126,12 +126,13 @@ def summarize(series: RunSeries) -> Dict[str, Any]:
         out.update(growth_rate_per_s=est.growth_rate_per_s, frequency_hz=est.frequency_hz,
                    estimate_speed_m_s=float(np.mean(v[start:stop])),
                    estimate_window_s=float(t[stop - 1] - t[start]))
-    # onset: where the envelope stops shrinking, when the run ends growing
+    # onset: where the envelope stops shrinking, in a run whose speed changes and whose
+    # envelope ends clearly above its minimum
     te, ye = envelope(t, psi)
-    growing_end = est is not None and est.growth_rate_per_s > 0
-    if growing_end and ye.size > 4 and v[0] != v[-1]:
+    if ye.size > 4 and float(v.max() - v.min()) > tol:
         k = int(np.argmin(ye[1:])) + 1
-        out['onset_speed_m_s'] = float(np.interp(te[k], t, v))
+        if k < ye.size - 2 and ye[-1] > 2.0 * ye[k]:
+            out['onset_speed_m_s'] = float(np.interp(te[k], t, v))
     if series.diverged:
         out['verdict'] = 'diverged'
     elif est is not None:

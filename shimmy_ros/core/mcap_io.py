@@ -32,6 +32,8 @@ from shimmy_ros.core.errors import RecordingError
 from shimmy_ros.core.messages import Qos
 
 METADATA_NAME = 'shimmy_ros'
+#: A later metadata record with the time base, when it was not known at the start (lockstep).
+TIMEBASE_METADATA = 'shimmy_ros.timebase'
 DEFAULT_FLUSH_INTERVAL_S = 1.0
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024
 
@@ -105,6 +107,14 @@ class RunWriter:
             raise RecordingError(f'cannot write recording {str(self.path)!r}: '
                                  f'{exc.strerror}') from None
         self._last_flush = time.monotonic()
+
+    def add_metadata(self, name: str, values: Dict[str, str]) -> None:
+        """Add a metadata record (string values)."""
+        try:
+            self._writer.add_metadata(name, values)
+        except OSError as exc:
+            self._abort()
+            raise RecordingError(f'recording {str(self.path)!r} failed: {exc.strerror}') from None
 
     def channel(self, topic: str, type_name: str, qos: Qos) -> int:
         """Register a topic (once); returns its channel id."""
@@ -196,8 +206,9 @@ class RunFile:
 
     @property
     def run_metadata(self) -> Dict[str, Any]:
-        """The ``shimmy_ros`` metadata with JSON values decoded."""
-        raw = self.metadata.get(METADATA_NAME, {})
+        """The ``shimmy_ros`` metadata with JSON values decoded (time base record merged)."""
+        raw = dict(self.metadata.get(METADATA_NAME, {}))
+        raw.update(self.metadata.get(TIMEBASE_METADATA, {}))
         out = {}
         for key, value in raw.items():
             try:
@@ -300,6 +311,17 @@ class Recorder:
         self.files.append(writer.path)
         self.status = f'recording {writer.path}'
         return writer.path
+
+    def add_metadata(self, name: str, values: Dict[str, str]) -> None:
+        """Add a metadata record to the open file (no-op when not recording)."""
+        if self.writer is None:
+            return
+        try:
+            self.writer.add_metadata(name, values)
+        except RecordingError as exc:
+            self.writer = None
+            self.status = f'failed: {exc}'
+            self.on_error(str(exc))
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Record one message of a registered topic (no-op when not recording)."""

@@ -30,7 +30,7 @@ from shimmy_ros.core import messages as msgs
 from shimmy_ros.core import runway
 from shimmy_ros.core.cdr import MessageLibrary
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.mcap_io import Recorder
+from shimmy_ros.core.mcap_io import TIMEBASE_METADATA, Recorder
 from shimmy_ros.core.monitor import STATUS_SUFFIX, Timing, run_status
 from shimmy_ros.core.pacing import Pacer
 from shimmy_ros.core.parameters import (
@@ -101,7 +101,9 @@ class GearSimNode(Node):
             self.mode == 'realtime' and self.p['publish_clock'])
         self.pacer = Pacer(self.session.period_s)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.epoch_ns = 0 if self.mode == 'as_fast_as_possible' else None
+        # the run's time base: stamps are epoch + simulated time (in lockstep, the first /clock)
+        self.epoch_ns = {'as_fast_as_possible': 0, 'external': None}.get(
+            self.mode, self.get_clock().now().nanoseconds)
         self.finished = False
         self._ready_since = None
 
@@ -149,8 +151,6 @@ class GearSimNode(Node):
                                      to_qos(msgs.CLOCK_QOS), raw=True)
         else:
             self.start_steady_ns = self.steady.now().nanoseconds
-            if self.epoch_ns is None:
-                self.epoch_ns = self.get_clock().now().nanoseconds
             period = AFAP_SLICE_S if self.mode == 'as_fast_as_possible' else self.session.period_s
             self.create_timer(period, self._on_tick, clock=self.steady)
         self._log_start()
@@ -224,6 +224,7 @@ class GearSimNode(Node):
         if self.clock_start_ns is None:
             self.clock_start_ns = clock_ns
             self.epoch_ns = clock_ns
+            self.recorder.add_metadata(TIMEBASE_METADATA, {'epoch_ns': str(clock_ns)})
         elapsed = (clock_ns - self.clock_start_ns) * 1e-9
         if self.session.paused:
             self.pacer.hold(elapsed)

@@ -48,6 +48,8 @@ def build_parser():
                         'as fast)')
     parser.add_argument('--loop', action='store_true', help='start again at the end')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
+    parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+                        help='start once every played topic has N subscribers')
     parser.add_argument('--hold', type=float, default=0.0, metavar='S',
                         help='keep the publishers (and latched messages) alive S seconds after '
                              'the end')
@@ -57,15 +59,19 @@ def build_parser():
 class Player:
     """Publishes a run's messages when they are due (steady clock)."""
 
+    #: Wait after the subscribers matched before playing, s (discovery is not symmetric).
+    SETTLE_S = 0.5
+
     def __init__(self, node, messages: List[Tuple[int, str, bytes]], publishers, rate: float,
-                 loop: bool):
+                 loop: bool, wait_for: int = 0):
         self.node, self.messages, self.publishers = node, messages, publishers
-        self.rate, self.loop = rate, loop
+        self.rate, self.loop, self.wait_for = rate, loop, wait_for
         self.clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.index = 0
         self.published = 0
         self.finished = not messages
-        self._start()
+        self.started = False
+        self._matched_at = None
 
     def _start(self):
         self.index = 0
@@ -75,6 +81,14 @@ class Player:
     def tick(self):
         if self.finished:
             return
+        if not self.started:
+            if any(p.get_subscription_count() < self.wait_for for p in self.publishers.values()):
+                return
+            self._matched_at = self._matched_at or time.monotonic()
+            if self.wait_for and time.monotonic() - self._matched_at < self.SETTLE_S:
+                return
+            self.started = True
+            self._start()
         elapsed = (self.clock.now().nanoseconds - self.t0_ns) * self.rate
         while self.index < len(self.messages) and \
                 self.messages[self.index][0] - self.first_log <= elapsed:
@@ -125,7 +139,7 @@ def main(argv=None) -> int:
                     for (t, data), seq in zip(run.channels[topic].messages,
                                               run.channels[topic].sequences))
     player = Player(node, [(t, topic, data) for t, _, topic, data in merged], publishers,
-                    args.rate, args.loop)
+                    args.rate, args.loop, args.wait_for_subscribers)
     node.create_timer(0.001, player.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
     node.get_logger().info(f'playing {len(merged)} messages on {len(topics)} topics from '
                            f'{args.run} at x{args.rate:g}' + (' (loop)' if args.loop else ''))
