@@ -60,12 +60,14 @@ def node_env():
 
 
 def start_gear_sim(tmp_path: Path, params=(), namespace=None, executable=None,
-                   preexec_fn=None):
+                   preexec_fn=None, params_file=None):
     """Start gear_sim with ``-p`` overrides; returns (process, namespace)."""
     ns = namespace or f'/t{os.getpid()}_{next(_counter)}'
     cmd = executable or [sys.executable, '-m', 'shimmy_ros.ros.gear_sim']
-    args = list(cmd) + ['--ros-args', '-r', f'__ns:={ns}',
-                        '-p', f'record_dir:={tmp_path / "runs"}']
+    args = list(cmd) + ['--ros-args', '-r', f'__ns:={ns}']
+    if params_file is not None:
+        args += ['--params-file', str(params_file)]
+    args += ['-p', f'record_dir:={tmp_path / "runs"}']
     for p in params:
         args += ['-p', p]
     return NodeProcess(args, tmp_path / f'node{next(_counter)}.log', node_env(),

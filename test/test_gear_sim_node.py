@@ -11,6 +11,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from std_srvs.srv import SetBool, Trigger
 
+from conftest import REPO
 from rosutil import Probe, start_gear_sim, values
 from shimmy_ros.core import mcap_io, runway
 from shimmy_ros.core import messages as msgs
@@ -234,6 +235,18 @@ def test_signal_ends_the_node_cleanly_and_finalises_the_recording(run, tmp_path,
     assert rec.complete and rec.profile == 'ros2'
     assert len(rec.channels[probe.topic('gear_states')].messages) >= len(states)
     assert 'recording finalised' in node.log()
+
+
+def test_params_file_from_config_and_overrides(run):
+    node, probe = run('velocity.ramp_end_m_s:=25.0', 'record:=false',
+                      params_file=REPO / 'config' / 'take_off_roll.yaml')
+    probe.subscribe('diagnostics')
+    probe.spin_until(lambda: probe.diagnostics() is not None, what='diagnostics')
+    log = node.log()
+    assert 'ramp 0 -> 25 m/s at 1.5 m/s^2' in log          # the -p override wins
+    assert 'iso8608 runway' in log and 'realtime at 1000 Hz' in log
+    assert values(probe.diagnostics())['velocity_source'] == 'ramp'
+    assert node.stop() == 0
 
 
 def test_start_up_error_names_the_bad_parameter(run):
