@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
@@ -178,3 +179,20 @@ def wait_for_output(proc: subprocess.Popen, text: str, timeout: float = 60.0) ->
             seen += chunk
     selector.close()
     return seen.decode(errors='replace')
+
+
+@pytest.fixture
+def gear_sim_run(tmp_path):
+    """Start gear_sim (call it with -p overrides) and a probe in its namespace; clean up."""
+    started = []
+
+    def start(*params, **kwargs):
+        node, ns = start_gear_sim(tmp_path, params, **kwargs)
+        probe = Probe(ns)
+        started.append((node, probe))
+        return node, probe
+
+    yield start
+    for node, probe in started:
+        probe.close()
+        node.stop(signal.SIGKILL)

@@ -12,7 +12,7 @@ from rcl_interfaces.srv import SetParameters
 from std_srvs.srv import SetBool, Trigger
 
 from conftest import REPO
-from rosutil import Probe, start_gear_sim, values
+from rosutil import Probe, gear_sim_run as run, values  # noqa: F401 (fixture)
 from shimmy_ros.core import mcap_io, runway
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.mcap_io import TruncatedRunWarning
@@ -21,23 +21,6 @@ from shimmy_ros.core.session import GearSession, SpeedSchedule
 
 RATE_HZ = 200.0
 STEPS = 5
-
-
-@pytest.fixture
-def run(tmp_path):
-    """Start gear_sim (call it with -p overrides) and a probe in its namespace; clean up."""
-    started = []
-
-    def start(*params, **kwargs):
-        node, ns = start_gear_sim(tmp_path, params, **kwargs)
-        probe = Probe(ns)
-        started.append((node, probe))
-        return node, probe
-
-    yield start
-    for node, probe in started:
-        probe.close()
-        node.stop(signal.SIGKILL)
 
 
 def _recording(tmp_path):

@@ -15,7 +15,7 @@ import numpy as np
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core import stability
 from shimmy_ros.core.cdr import MessageLibrary
-from shimmy_ros.core.mcap_io import RunFile, read_run
+from shimmy_ros.core.mcap_io import RunFile, read_run, read_run_reporting
 
 #: A final stretch counts as constant speed while the speed stays within this fraction.
 CONSTANT_SPEED_TOLERANCE = 0.01
@@ -50,9 +50,13 @@ def _topic(run: RunFile, key: str) -> Optional[str]:
     return None
 
 
-def load_series(path: Path, library: Optional[MessageLibrary] = None) -> RunSeries:
-    """Read a run file into time series (a truncated file is read up to its last chunk)."""
-    run = read_run(path)
+def load_series(path: Path, library: Optional[MessageLibrary] = None,
+                report=None) -> RunSeries:
+    """Read a run file into time series (a truncated file is read up to its last chunk).
+
+    ``report`` receives the truncation warning's text; without it the warning is issued.
+    """
+    run = read_run(path) if report is None else read_run_reporting(path, report)
     library = library or MessageLibrary()
     meta = run.run_metadata
     states = _topic(run, 'gear_states')
@@ -159,62 +163,3 @@ def spectrum(series: RunSeries):
     window = np.hanning(psi.size)
     amp = 2.0 * np.abs(np.fft.rfft((psi - psi.mean()) * window)) / window.sum()
     return np.fft.rfftfreq(psi.size, dt), amp
-
-
-def write_plots(series: List[RunSeries], directory: Path) -> List[Path]:
-    """PNG plots: time histories, envelope against speed, spectrum (runs overlaid)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    written = []
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for s in series:
-        ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=s.name)
-        ax2.plot(s.time_s, s.speed_m_s * 3.6, label=s.name)
-    ax1.set_ylabel('shimmy angle psi (deg)')
-    ax2.set_ylabel('speed (km/h)')
-    ax2.set_xlabel('time (s)')
-    for ax in (ax1, ax2):
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    written.append(directory / 'time_histories.png')
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for s in series:
-        te, ye = envelope(s.time_s, s.psi_rad)
-        if ye.size:
-            ax.semilogy(np.interp(te, s.time_s, s.speed_m_s) * 3.6, np.degrees(ye), '.',
-                        ms=2, label=s.name)
-    ax.set_xlabel('speed (km/h)')
-    ax.set_ylabel('envelope of |psi| (deg)')
-    ax.set_title('Shimmy envelope against speed', fontsize=10)
-    ax.grid(alpha=0.3, which='both')
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    written.append(directory / 'envelope_vs_speed.png')
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for s in series:
-        f, a = spectrum(s)
-        if f.size:
-            ax.semilogy(f, np.degrees(a) + 1e-30, lw=0.8, label=s.name)
-    ax.set_xlim(0, 50)
-    ax.set_xlabel('frequency (Hz)')
-    ax.set_ylabel('amplitude of psi (deg)')
-    ax.set_title('Spectrum of the shimmy angle', fontsize=10)
-    ax.grid(alpha=0.3, which='both')
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    written.append(directory / 'spectrum.png')
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-    return written
-

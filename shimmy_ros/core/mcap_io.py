@@ -274,6 +274,17 @@ def read_run(path: Path) -> RunFile:
     return RunFile(path, profile, metadata, by_topic, complete)
 
 
+def read_run_reporting(path: Path, report) -> RunFile:
+    """:func:`read_run`, passing the truncation warning's text to ``report`` (for tools)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always', TruncatedRunWarning)
+        run = read_run(path)
+    for warning in caught:
+        if issubclass(warning.category, TruncatedRunWarning):
+            report(str(warning.message))
+    return run
+
+
 class Recorder:
     """Recording that never stops the simulation: a failure is reported, and recording ends.
 

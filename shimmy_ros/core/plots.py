@@ -22,6 +22,13 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path, dpi: int = 120) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    _plt().close(fig)
+    return Path(path)
+
+
 def _response_panel(ax, runs, title):
     for label, params, speed in runs:
         r = simulate_response(params, speed, FIGURE_DURATION_S)
@@ -59,9 +66,7 @@ def figure_velocity(params: GearParameters, path: Path, speeds=None) -> None:
                  fontsize=10)
     ax.grid(alpha=0.3, which='both')
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _abscissa_panel(ax, variants: List, speeds: np.ndarray, title: str):
@@ -88,9 +93,7 @@ def figure_mass(params: GearParameters, path: Path) -> None:
                                                               paper.MASS_FACTOR)]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     _abscissa_panel(ax, variants, speeds, 'Effect of mass (cf. paper Fig. 2b); dots: V_c')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def figure_gyroscopic(params: GearParameters, path: Path) -> None:
@@ -103,39 +106,33 @@ def figure_gyroscopic(params: GearParameters, path: Path) -> None:
                              ('without', params.with_gyroscopic(False), speed)],
                         f'{tag}: {speed:g} m/s = {speed * 3.6:g} km/h')
     fig.suptitle('Effect of the gyroscopic couples (cf. paper Fig. 3)', fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
+
+
+def _variation_figure(path: Path, title: str, runs) -> None:
+    fig, ax = _plt().subplots(figsize=(7, 4.5))
+    _response_panel(ax, runs, title)
+    _save(fig, path)
 
 
 def figure_wheel_inertia(params: GearParameters, path: Path) -> None:
     """Fig 4(a): response at 30 m/s for a lighter and the nominal wheel."""
-    plt = _plt()
     base = params.with_gyroscopic(True)
     speed = paper.UNSTABLE_SPEED_M_S
     ipw = base.wheel_polar_inertia_kg_m2
-    runs = [(f'I_pw = {ipw * f:.3g} kg m^2', base.replace(wheel_polar_inertia_kg_m2=ipw * f),
-             speed) for f in (paper.WHEEL_INERTIA_FACTOR, 1.0)]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    _response_panel(ax, runs, f'Effect of wheel inertia at {speed:g} m/s (cf. paper Fig. 4a)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _variation_figure(path, f'Effect of wheel inertia at {speed:g} m/s (cf. paper Fig. 4a)', [
+        (f'I_pw = {ipw * f:.3g} kg m^2', base.replace(wheel_polar_inertia_kg_m2=ipw * f), speed)
+        for f in (paper.WHEEL_INERTIA_FACTOR, 1.0)])
 
 
 def figure_gear_length(params: GearParameters, path: Path) -> None:
     """Fig 4(b): response at 30 m/s for the nominal and a longer gear."""
-    plt = _plt()
     base = params.with_gyroscopic(True)
     speed = paper.GEAR_LENGTH_STUDY_SPEED_M_S
     lg = base.gear_length_m
-    runs = [(f'l_g = {x:.2f} m', base.replace(gear_length_m=x), speed)
-            for x in (lg, lg + paper.GEAR_LENGTH_INCREASE_M)]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    _response_panel(ax, runs, f'Effect of gear length at {speed:g} m/s (cf. paper Fig. 4b)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _variation_figure(path, f'Effect of gear length at {speed:g} m/s (cf. paper Fig. 4b)', [
+        (f'l_g = {x:.2f} m', base.replace(gear_length_m=x), speed)
+        for x in (lg, lg + paper.GEAR_LENGTH_INCREASE_M)])
 
 
 def figure_stability_boundary(params: GearParameters, path: Path,
@@ -155,9 +152,7 @@ def figure_stability_boundary(params: GearParameters, path: Path,
     ax2.set_ylabel('least stable mode frequency (Hz)')
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 FIGURES = {
@@ -179,3 +174,50 @@ def write_all(params: GearParameters, directory: Path) -> Dict[str, Path]:
         make(params, directory / name)
         written[name] = directory / name
     return written
+
+
+def write_run_plots(series, directory: Path) -> List[Path]:
+    """PNG plots of run files (analysis.RunSeries, overlaid): time histories, envelope
+    against speed, spectrum of psi."""
+    from shimmy_ros.core.analysis import envelope, spectrum
+    plt = _plt()
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for s in series:
+        ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=s.name)
+        ax2.plot(s.time_s, s.speed_m_s * 3.6, label=s.name)
+    ax1.set_ylabel('shimmy angle psi (deg)')
+    ax2.set_ylabel('speed (km/h)')
+    ax2.set_xlabel('time (s)')
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    written = [_save(fig, directory / 'time_histories.png', 110)]
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for s in series:
+        te, ye = envelope(s.time_s, s.psi_rad)
+        if ye.size:
+            ax.semilogy(np.interp(te, s.time_s, s.speed_m_s) * 3.6, np.degrees(ye), '.',
+                        ms=2, label=s.name)
+    _decorate(ax, 'speed (km/h)', 'envelope of |psi| (deg)', 'Shimmy envelope against speed')
+    written.append(_save(fig, directory / 'envelope_vs_speed.png', 110))
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for s in series:
+        f, a = spectrum(s)
+        if f.size:
+            ax.semilogy(f, np.degrees(a) + 1e-30, lw=0.8, label=s.name)
+    ax.set_xlim(0, 50)
+    _decorate(ax, 'frequency (Hz)', 'amplitude of psi (deg)', 'Spectrum of the shimmy angle')
+    written.append(_save(fig, directory / 'spectrum.png', 110))
+    return written
+
+
+def _decorate(ax, xlabel: str, ylabel: str, title: str) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=7)

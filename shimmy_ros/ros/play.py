@@ -9,7 +9,6 @@ import argparse
 import signal
 import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Dict, List, Tuple
 
@@ -21,7 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.mcap_io import TruncatedRunWarning, read_run
+from shimmy_ros.core.mcap_io import read_run_reporting
 from shimmy_ros.ros.gear_sim import to_qos
 
 
@@ -110,11 +109,8 @@ def main(argv=None) -> int:
         print(f'shimmy_play: error: --rate must be positive, got {args.rate!r}', file=sys.stderr)
         return 2
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter('always', TruncatedRunWarning)
-            run = read_run(args.run)
-        for w in caught:
-            print(f'shimmy_play: warning: {w.message}', file=sys.stderr)
+        run = read_run_reporting(args.run, lambda text: print(f'shimmy_play: warning: {text}',
+                                                               file=sys.stderr))
     except (ShimmyError, OSError) as exc:
         print(f'shimmy_play: error: {exc}', file=sys.stderr)
         return 2

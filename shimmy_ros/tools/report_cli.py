@@ -9,12 +9,10 @@ import argparse
 import csv
 import json
 import sys
-import warnings
 from pathlib import Path
 
 from shimmy_ros.core import analysis
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.mcap_io import TruncatedRunWarning
 
 EPILOG = """examples:
   shimmy_report shimmy_runs/gear_sim_*.mcap
@@ -57,11 +55,8 @@ def main(argv=None) -> int:
     series, summaries = [], []
     for path in args.runs:
         try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter('always', TruncatedRunWarning)
-                s = analysis.load_series(path)
-            for w in caught:
-                print(f'shimmy_report: warning: {w.message}', file=sys.stderr)
+            s = analysis.load_series(path, report=lambda text: print(
+                f'shimmy_report: warning: {text}', file=sys.stderr))
         except (ShimmyError, OSError, ValueError) as exc:
             print(f'shimmy_report: error: {path}: {exc}', file=sys.stderr)
             return 2
@@ -96,7 +91,8 @@ def main(argv=None) -> int:
             print(f'compare {c["runs"][1]} - {c["runs"][0]}: {deltas}; verdicts '
                   f'{c["verdicts"][0]} -> {c["verdicts"][1]}')
     if args.plots is not None:
-        for path in analysis.write_plots(series, args.plots):
+        from shimmy_ros.core import plots
+        for path in plots.write_run_plots(series, args.plots):
             print(f'wrote {path}', file=sys.stderr)
     return 0
 

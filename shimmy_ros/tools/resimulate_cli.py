@@ -7,11 +7,10 @@ same velocity, runway and events.
 
 import argparse
 import sys
-import warnings
 from pathlib import Path
 
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.mcap_io import TruncatedRunWarning, read_run
+from shimmy_ros.core.mcap_io import read_run_reporting
 from shimmy_ros.core.replay import resimulate
 
 EPILOG = """examples:
@@ -33,11 +32,8 @@ def main(argv=None) -> int:
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter('always', TruncatedRunWarning)
-            run = read_run(args.run)
-        for w in caught:
-            print(f'shimmy_resimulate: warning: {w.message}', file=sys.stderr)
+        run = read_run_reporting(args.run, lambda text: print(
+            f'shimmy_resimulate: warning: {text}', file=sys.stderr))
         path, published = resimulate(run, args.output, args.overrides, not args.quiet)
     except (ShimmyError, OSError) as exc:
         print(f'shimmy_resimulate: error: {exc}', file=sys.stderr)
