@@ -18,11 +18,11 @@ os.environ.setdefault('OMP_NUM_THREADS', '1')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('NUMBA_NUM_THREADS', '1')
 
-import argparse  # noqa: E402
+import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
+from pathlib import Path  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402

@@ -13,14 +13,12 @@ Run: python bench/bench_node.py [--duration 60]
 
 import argparse
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
-
-import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -29,11 +27,12 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
     p for p in (os.environ.get('AMENT_PREFIX_PATH', ''), sys.prefix) if p)
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import TwistStamped  # noqa: E402
+import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from geometry_msgs.msg import TwistStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 from shimmy_ros.core import messages as msgs  # noqa: E402
 from shimmy_ros.core.cdr import MessageLibrary  # noqa: E402

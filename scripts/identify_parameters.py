@@ -24,9 +24,9 @@ by Brent's method so that the critical velocity is 61.00 km/h. Run:
 
 import argparse
 import math
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq, differential_evolution
@@ -35,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from shimmy_ros.core import paper, stability  # noqa: E402
 from shimmy_ros.core.parameters import (  # noqa: E402
-    DEFAULT_GEAR_FILE_NAME, PACKAGE_CONFIG_DIR, GearParameters, field_info, field_names,
-    load_parameters, outside_plausible_range)
+    DEFAULT_GEAR_FILE_NAME, field_info, field_names, GearParameters, load_parameters,
+    outside_plausible_range, PACKAGE_CONFIG_DIR)
 
 TARGET_M_S = paper.PAPER_CRITICAL_VELOCITY_KM_H / stability.MS_TO_KMH
 
@@ -189,7 +189,7 @@ def write_yaml(params, provenance, path):
              '# "Effect of Gyroscopic Couple on Aircraft Landing Gear Shimmy" (DSJ 2023).',
              '# Written by scripts/identify_parameters.py --write; SI units, radians.',
              '# Each value: unit, symbol, and provenance (estimate, or identified and against',
-             '# which target). Replace the values with the paper\'s Table 1 if you have it.',
+             "# which target). Replace the values with the paper's Table 1 if you have it.",
              '']
     for name in field_names():
         value = getattr(params, name)

@@ -4,8 +4,8 @@ Set before any test imports rclpy, and inherited by every process a test starts.
 """
 
 import os
-import sys
 from pathlib import Path
+import sys
 
 # Nothing may leave loopback: DDS discovery stays on localhost.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -18,3 +18,6 @@ if _prefix not in _ament:
     os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(_ament + [_prefix])
 
 REPO = Path(__file__).resolve().parents[1]
+
+#: Fixtures for tests with real nodes (``run``) live in rosutil.
+pytest_plugins = ['rosutil']

@@ -7,12 +7,12 @@ outputs and calls services, spinning an executor until a condition holds (never 
 
 import itertools
 import os
+from pathlib import Path
 import selectors
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import rclpy
@@ -100,7 +100,8 @@ class Probe:
         store = self.received.setdefault(key, [])
         cls = _msg_class(topic.type_name)
         self.node.create_subscription(
-            cls, self.topic(key), lambda data: store.append((time.monotonic(), codec.decode(data))),
+            cls, self.topic(key),
+            lambda data: store.append((time.monotonic(), codec.decode(data))),
             to_qos(qos or topic.qos), raw=True)
         return store
 
@@ -182,7 +183,7 @@ def wait_for_output(proc: subprocess.Popen, text: str, timeout: float = 60.0) ->
 
 
 @pytest.fixture
-def gear_sim_run(tmp_path):
+def run(tmp_path):
     """Start gear_sim (call it with -p overrides) and a probe in its namespace; clean up."""
     started = []
 

@@ -1,7 +1,5 @@
 """The exact CDR codec: byte-equal to what DDS carries, and decoded back."""
 
-import signal
-
 import numpy as np
 import pytest
 
@@ -21,6 +19,7 @@ def _wire_bytes(probe, type_name, obj):
     probe.node.create_subscription(cls, topic, got.append, 10, raw=True)
     pub = probe.node.create_publisher(cls, topic, 10)
     probe.spin_until(lambda: pub.get_subscription_count() > 0, what='match')
+
     def publish_until():
         pub.publish(obj)
         probe.spin_for(0.02)

@@ -6,7 +6,7 @@ import textwrap
 
 from conftest import REPO
 
-BLOCKER = textwrap.dedent('''
+BLOCKER = textwrap.dedent("""
     import importlib.abc, sys
     BLOCKED = ('rclpy', 'rosidl', 'rmw', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                'geometry_msgs', 'nav_msgs', 'diagnostic_msgs', 'rosgraph_msgs')
@@ -15,7 +15,7 @@ BLOCKER = textwrap.dedent('''
             if name.split('.')[0] in BLOCKED:
                 raise ImportError(f'{name} is blocked: the core must not need ROS')
     sys.meta_path.insert(0, Block())
-''')
+""")
 
 
 def _run(code):
@@ -24,7 +24,7 @@ def _run(code):
 
 
 def test_core_modules_import_and_run_without_ros():
-    result = _run('''
+    result = _run("""
         import pkgutil, importlib, sys
         import shimmy_ros.core as core
         names = [m.name for m in pkgutil.iter_modules(core.__path__)]
@@ -38,7 +38,7 @@ def test_core_modules_import_and_run_without_ros():
         assert stability_cli.main(['--speeds', '10:20:10']) == 0
         assert not any(m.split('.')[0] == 'rclpy' for m in sys.modules)
         print('imported', len(names))
-    ''')
+    """)
     assert result.returncode == 0, result.stderr
     assert 'imported' in result.stdout
 

@@ -12,7 +12,7 @@ from rcl_interfaces.srv import SetParameters
 from std_srvs.srv import SetBool, Trigger
 
 from conftest import REPO
-from rosutil import Probe, gear_sim_run as run, values  # noqa: F401 (fixture)
+from rosutil import values
 from shimmy_ros.core import mcap_io, runway
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.mcap_io import TruncatedRunWarning

@@ -10,7 +10,7 @@ from scipy.linalg import expm
 from shimmy_ros.core import model, runway
 from shimmy_ros.core.errors import DivergenceError, InputError
 from shimmy_ros.core.integrate import (
-    Simulator, Status, gear_derivative, gear_rk4_step, integrate, rk4_step, simulate_response)
+    gear_derivative, gear_rk4_step, integrate, rk4_step, simulate_response, Simulator, Status)
 from shimmy_ros.core.model import Output, State
 from shimmy_ros.core.parameters import load_parameters
 

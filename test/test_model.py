@@ -12,7 +12,7 @@ from shimmy_ros.core.parameters import GearParameters
 G = 9.80665
 
 #: Round numbers, chosen so that the terms can be evaluated by hand.
-HAND = dict(
+HAND = dict(  # noqa: C408 (keyword form: the parameter names read as in the YAML)
     aircraft_mass_kg=1000.0, nose_gear_load_fraction=0.2, unsprung_mass_kg=10.0,
     wheel_radius_m=0.2, tire_vertical_stiffness_n_per_m=150000.0,
     tire_vertical_damping_n_s_per_m=200.0, strut_stiffness_n_per_m=30000.0,
@@ -109,7 +109,8 @@ def _paper_rhs(x, v, q, qd, p):
                 - f_v * e_eff * math.sin(theta) + lg * f_r * math.cos(theta) * math.cos(tau)
                 ) / ix                                                              # (12)
     ztdd = -(-cs * (zsd - ztd) + ct * (ztd - qd) - ks * (zs - zt) + kt * (zt - q)
-             - ipw / b * v / r * psid - ipw / b * v / r * deltad + kt * a_ * tau * psi) / mu  # (14)
+             - ipw / b * v / r * psid - ipw / b * v / r * deltad + kt * a_ * tau * psi
+             ) / mu                                                                      # (14)
     zsdd = -(cs * (zsd - ztd) + ks * (zs - zt)) / ms                                # (15)
     alphad = -v / sigma * alpha + v / sigma * psi + a / sigma * psid + lg / sigma * deltad  # (18)
     return np.array([psid, psidd, deltad, deltadd, ztd, ztdd, zsd, zsdd, alphad])
@@ -182,7 +183,8 @@ def test_analytic_jacobian_matches_central_differences(hand, speed, gyro):
         h = 1e-6
         e = np.zeros(9)
         e[j] = h
-        num[:, j] = (model.rhs(e, speed, 0.0, 0.0, c) - model.rhs(-e, speed, 0.0, 0.0, c)) / (2 * h)
+        num[:, j] = (model.rhs(e, speed, 0.0, 0.0, c)
+                     - model.rhs(-e, speed, 0.0, 0.0, c)) / (2 * h)
     np.testing.assert_allclose(jac, num, rtol=1e-6, atol=1e-6 * np.abs(jac).max())
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from shimmy_ros.core import stability
-from shimmy_ros.core.integrate import Status, simulate_response
+from shimmy_ros.core.integrate import simulate_response, Status
 from shimmy_ros.core.parameters import load_parameters
 
 PAPER_VC_KM_H = 61.0

@@ -8,7 +8,7 @@ import yaml
 
 from shimmy_ros.core.errors import ParameterError
 from shimmy_ros.core.parameters import (
-    GearParameters, apply_overrides, default_parameter_file, field_names, from_mapping,
+    apply_overrides, default_parameter_file, field_names, from_mapping, GearParameters,
     load_parameters, outside_plausible_range, parse_override)
 
 

@@ -12,7 +12,8 @@ def _commands():
 def test_readme_opens_with_a_main_job_and_a_test_command_on_loopback():
     main, tests = _commands()
     for command in (main, tests):
-        assert command.startswith('bash scripts/setup.sh && ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
+        assert command.startswith('bash scripts/setup.sh && '
+                                  'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
     assert main.endswith('.venv/bin/gear_sim') and 'pytest' in tests
 
 

@@ -7,14 +7,14 @@ import subprocess
 import sys
 import warnings
 
-import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+import pytest
 from rosbags.highlevel import AnyReader
 from std_srvs.srv import SetBool, Trigger
 
 from conftest import REPO
-from rosutil import Probe, gear_sim_run as run, node_env, values  # noqa: F401
+from rosutil import node_env, Probe, values
 from shimmy_ros.core import mcap_io, replay, runway
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.cdr import MessageLibrary

@@ -5,10 +5,10 @@
 """
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 from conftest import REPO
 from rosutil import wait_for_output

@@ -8,14 +8,14 @@ same estimator as the stability tests use); the speed at which oscillations star
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Optional
 
 import numpy as np
 
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core import stability
 from shimmy_ros.core.cdr import MessageLibrary
-from shimmy_ros.core.mcap_io import RunFile, read_run, read_run_reporting
+from shimmy_ros.core.mcap_io import read_run, read_run_reporting, RunFile
 
 #: A final stretch counts as constant speed while the speed stays within this fraction.
 CONSTANT_SPEED_TOLERANCE = 0.01

@@ -13,9 +13,9 @@
 
 import json
 import os
+from pathlib import Path
 import struct
 import sys
-from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from shimmy_ros.core.errors import ShimmyError

@@ -23,7 +23,7 @@ from shimmy_ros.core import model
 from shimmy_ros.core.errors import DivergenceError, InputError
 from shimmy_ros.core.model import N_OUTPUTS, N_STATES, State
 from shimmy_ros.core.parameters import GearParameters
-from shimmy_ros.core.runway import RunwayProfile, flat
+from shimmy_ros.core.runway import flat, RunwayProfile
 
 #: The paper's initial shimmy disturbance, rad (section 4).
 PAPER_DISTURBANCE_RAD = 0.001
@@ -102,9 +102,10 @@ def gear_derivative(t, x, p, out):
 
 @numba.njit(cache=True)
 def gear_rk4_step(x, v, s0, h, c, prof_s, prof_z, work, x_next):
-    """:func:`rk4_step` of :func:`gear_derivative`, written out with its arguments passed
-    directly: the same arithmetic in the same order (a test checks bit equality), 30 % faster
-    because no tuple of arrays is handed to each stage.
+    """:func:`rk4_step` of :func:`gear_derivative`, with the arguments passed directly.
+
+    The same arithmetic in the same order (a test checks bit equality), 30 % faster because
+    no tuple of arrays is handed to each stage.
     """
     n = x.shape[0]
     k1, k2, k3, k4, stage = work[0], work[1], work[2], work[3], work[4]

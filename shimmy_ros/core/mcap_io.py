@@ -16,10 +16,10 @@ import dataclasses
 import datetime
 import json
 import os
-import time
-import warnings
 from pathlib import Path
+import time
 from typing import Any, Dict, Iterator, List, Optional, Tuple
+import warnings
 
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema

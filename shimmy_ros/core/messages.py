@@ -81,7 +81,7 @@ TOPICS = {
     'velocity': Topic('velocity', TWIST_STAMPED, SENSOR_DATA, 'in',
                       'aircraft forward speed in twist.linear.x, m/s'),
     'runway_profile': Topic('runway_profile', PATH, LATCHED, 'in',
-                            'runway elevation: pose.position.x = distance (m), .z = elevation (m)'),
+                            'runway: pose.position.x = distance (m), .z = elevation (m)'),
     'gear_states': Topic('gear_states', JOINT_STATE, STREAM, 'out',
                          'psi, delta (rad), z_t, z_s, lambda (m), wheel (rad): positions, rates'),
     'tire_wrench': Topic('tire_wrench', WRENCH_STAMPED, STREAM, 'out',

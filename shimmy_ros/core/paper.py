@@ -12,7 +12,7 @@ from typing import List
 import numpy as np
 
 from shimmy_ros.core import stability
-from shimmy_ros.core.integrate import Status, simulate_response
+from shimmy_ros.core.integrate import simulate_response, Status
 from shimmy_ros.core.parameters import GearParameters
 
 #: Critical velocity with the gyroscopic couples, section 5.1 / Fig 2(a): 61 km/h.

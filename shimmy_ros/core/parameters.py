@@ -11,8 +11,8 @@ non-finite and non-physical values raise :class:`ParameterError` naming key and 
 
 import dataclasses
 import math
-import sys
 from pathlib import Path
+import sys
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 
 import yaml

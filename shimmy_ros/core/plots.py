@@ -88,9 +88,9 @@ def figure_mass(params: GearParameters, path: Path) -> None:
     plt = _plt()
     speeds = np.linspace(0.5, 45.0, 180)
     base = params.with_gyroscopic(True)
-    variants = [(f'MTOW {base.aircraft_mass_kg * f:.0f} kg', base.replace(
-        aircraft_mass_kg=base.aircraft_mass_kg * f)) for f in (1 / paper.MASS_FACTOR, 1.0,
-                                                              paper.MASS_FACTOR)]
+    factors = (1 / paper.MASS_FACTOR, 1.0, paper.MASS_FACTOR)
+    variants = [(f'MTOW {base.aircraft_mass_kg * f:.0f} kg',
+                 base.replace(aircraft_mass_kg=base.aircraft_mass_kg * f)) for f in factors]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     _abscissa_panel(ax, variants, speeds, 'Effect of mass (cf. paper Fig. 2b); dots: V_c')
     _save(fig, path)
@@ -177,8 +177,10 @@ def write_all(params: GearParameters, directory: Path) -> Dict[str, Path]:
 
 
 def write_run_plots(series, directory: Path) -> List[Path]:
-    """PNG plots of run files (analysis.RunSeries, overlaid): time histories, envelope
-    against speed, spectrum of psi."""
+    """Write PNG plots of runs (analysis.RunSeries, overlaid).
+
+    Time histories, the envelope against speed, the spectrum of psi.
+    """
     from shimmy_ros.core.analysis import envelope, spectrum
     plt = _plt()
     directory = Path(directory)

@@ -9,9 +9,9 @@ period k + 1. So re-simulating a recording with unchanged parameters gives the r
 
 import dataclasses
 import json
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from shimmy_ros import __version__
@@ -21,7 +21,7 @@ from shimmy_ros.core.cdr import MessageLibrary
 from shimmy_ros.core.errors import RecordingError, ShimmyError
 from shimmy_ros.core.mcap_io import RunFile, RunWriter
 from shimmy_ros.core.parameters import (
-    GearParameters, apply_overrides, convert_value, field_names, from_mapping)
+    apply_overrides, convert_value, field_names, from_mapping, GearParameters)
 from shimmy_ros.core.session import GearSession, SpeedSchedule
 
 #: Topic names of an offline run (the node's, in the root namespace).

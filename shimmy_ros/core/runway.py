@@ -225,5 +225,5 @@ def from_settings(settings: Dict[str, Any]) -> RunwayProfile:
             raise ProfileError("runway.kind is 'csv' but runway.csv_file is empty",
                                'profile_settings')
         return from_csv(Path(settings['runway.csv_file']))
-    raise ProfileError(f"runway.kind must be flat, bump, iso8608 or csv, got {kind!r}",
+    raise ProfileError(f'runway.kind must be flat, bump, iso8608 or csv, got {kind!r}',
                        'profile_settings')

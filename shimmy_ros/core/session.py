@@ -17,10 +17,10 @@ import numpy as np
 
 from shimmy_ros.core import model, stability
 from shimmy_ros.core.errors import InputError, ShimmyError
-from shimmy_ros.core.integrate import Simulator, Status, check_speed
+from shimmy_ros.core.integrate import check_speed, Simulator, Status
 from shimmy_ros.core.model import State
 from shimmy_ros.core.parameters import GearParameters
-from shimmy_ros.core.runway import RunwayProfile, flat
+from shimmy_ros.core.runway import flat, RunwayProfile
 
 
 @dataclasses.dataclass(frozen=True)

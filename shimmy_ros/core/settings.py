@@ -53,8 +53,8 @@ NODE_PARAMS = [
               '0.001 rad)', limits=(-0.5, 0.5)),
     NodeParam('disturbance_rad', 0.001, 'shimmy-angle disturbance applied by ~/disturb, rad',
               read_only=False, limits=(-0.5, 0.5)),
-    NodeParam('runway.kind', 'flat', "built-in profile: 'flat', 'bump', 'iso8608' or 'csv' "
-              "(a runway_profile message replaces it)", choices=('flat', 'bump', 'iso8608', 'csv')),
+    NodeParam('runway.kind', 'flat', 'built-in profile (a runway_profile message replaces it)',
+              choices=('flat', 'bump', 'iso8608', 'csv')),
     NodeParam('runway.bump_height_m', 0.03, '1-cosine bump height, m', limits=(-1.0, 1.0)),
     NodeParam('runway.bump_length_m', 1.0, '1-cosine bump length, m', limits=(0.01, 1000.0)),
     NodeParam('runway.bump_start_m', 20.0, '1-cosine bump start distance, m',

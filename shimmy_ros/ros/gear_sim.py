@@ -7,12 +7,13 @@ byte for byte. See the README for topics, parameters, services and modes.
 """
 
 import json
+from pathlib import Path
 import signal
 import sys
 import time
-from pathlib import Path
 from typing import Dict, Optional
 
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -22,7 +23,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import SetBool, Trigger
 
 from shimmy_ros import __version__
@@ -30,8 +30,8 @@ from shimmy_ros.core import messages as msgs
 from shimmy_ros.core import runway
 from shimmy_ros.core.cdr import MessageLibrary
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.mcap_io import TIMEBASE_METADATA, Recorder
-from shimmy_ros.core.monitor import STATUS_SUFFIX, Timing, run_status
+from shimmy_ros.core.mcap_io import Recorder, TIMEBASE_METADATA
+from shimmy_ros.core.monitor import run_status, STATUS_SUFFIX, Timing
 from shimmy_ros.core.pacing import Pacer
 from shimmy_ros.core.parameters import (
     convert_value, default_parameter_file, field_names, from_mapping, load_parameters)

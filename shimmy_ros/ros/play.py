@@ -6,17 +6,17 @@ latched again), at the recorded timing scaled by ``--rate``, optionally looped.
 """
 
 import argparse
+from pathlib import Path
 import signal
 import sys
 import time
-from pathlib import Path
 from typing import Dict, List, Tuple
 
 import rclpy
-import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+import yaml
 
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.errors import ShimmyError
@@ -109,8 +109,8 @@ def main(argv=None) -> int:
         print(f'shimmy_play: error: --rate must be positive, got {args.rate!r}', file=sys.stderr)
         return 2
     try:
-        run = read_run_reporting(args.run, lambda text: print(f'shimmy_play: warning: {text}',
-                                                               file=sys.stderr))
+        run = read_run_reporting(args.run, lambda text: print(
+            f'shimmy_play: warning: {text}', file=sys.stderr))
     except (ShimmyError, OSError) as exc:
         print(f'shimmy_play: error: {exc}', file=sys.stderr)
         return 2

@@ -8,8 +8,8 @@ JSON or CSV summary, PNG plots (runs overlaid), and a comparison of two runs.
 import argparse
 import csv
 import json
-import sys
 from pathlib import Path
+import sys
 
 from shimmy_ros.core import analysis
 from shimmy_ros.core.errors import ShimmyError
@@ -30,7 +30,7 @@ def build_parser():
                                      epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('runs', nargs='+', type=Path, help='run files (.mcap)')
-    parser.add_argument('--json', type=Path, metavar='FILE', help="write the summary as JSON "
+    parser.add_argument('--json', type=Path, metavar='FILE', help='write the summary as JSON '
                         "('-' for standard output)")
     parser.add_argument('--csv', type=Path, metavar='FILE', help='write the summary as CSV')
     parser.add_argument('--plots', type=Path, metavar='DIR', help='write PNG plots to DIR')
@@ -82,7 +82,8 @@ def main(argv=None) -> int:
             print(f'{r["run"]}: {r["verdict"]}; speed {_fmt(r["speed_min_m_s"], digits=1)}-'
                   f'{_fmt(r["speed_max_m_s"], " m/s", digits=1)}; peak psi '
                   f'{_fmt(r["peak_shimmy_angle_rad"], " mrad", 1e3)}; growth '
-                  f'{_fmt(r["growth_rate_per_s"], " 1/s")} at {_fmt(r["frequency_hz"], " Hz", digits=2)}'
+                  f'{_fmt(r["growth_rate_per_s"], " 1/s")} at '
+                  f'{_fmt(r["frequency_hz"], " Hz", digits=2)}'
                   f' (at {_fmt(r["estimate_speed_m_s"], " m/s", digits=2)}); onset '
                   f'{_fmt(r["onset_speed_m_s"], " m/s", digits=2)}')
         if args.compare:

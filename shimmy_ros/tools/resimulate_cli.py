@@ -6,8 +6,8 @@ same velocity, runway and events.
 """
 
 import argparse
-import sys
 from pathlib import Path
+import sys
 
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.mcap_io import read_run_reporting

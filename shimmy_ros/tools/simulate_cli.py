@@ -6,15 +6,15 @@ the metadata a re-simulation needs. Time stamps are simulated time from zero.
 
 import argparse
 import math
-import sys
 from pathlib import Path
+import sys
 
 from shimmy_ros.core import runway
 from shimmy_ros.core.cdr import MessageLibrary
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.mcap_io import RunWriter, new_run_path
+from shimmy_ros.core.mcap_io import new_run_path, RunWriter
 from shimmy_ros.core.parameters import apply_overrides, default_parameter_file, load_parameters
-from shimmy_ros.core.replay import OFFLINE_TOPICS, Progress, RunEngine, run_metadata, schedule_from
+from shimmy_ros.core.replay import OFFLINE_TOPICS, Progress, run_metadata, RunEngine, schedule_from
 from shimmy_ros.core.session import GearSession
 from shimmy_ros.core.settings import defaults
 

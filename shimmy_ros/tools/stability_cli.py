@@ -7,9 +7,9 @@ machine-readable result instead; ``--figures DIR`` writes PNG figures mirroring 
 
 import argparse
 import json
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
