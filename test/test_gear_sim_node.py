@@ -55,6 +55,7 @@ def test_states_and_forces_match_the_core_stepped_offline(run, tmp_path):
         status = probe.diagnostics()
         return status is not None and '"topic"' in values(status)['runway_profile']
     probe.spin_until(profile_arrived, what='runway profile received by the node')
+    assert float(values(probe.diagnostics())['runway_profile_age_s']) >= 0.0
     assert states[-1][1]['position'][5] * radius < bump_start - 5.0   # before the bump
     for speed in (12.0, 20.0):
         probe.publish('velocity', msgs.twist(0, speed))

@@ -20,7 +20,8 @@ class Timing:
 def run_status(session: GearSession, pacer: Pacer, timing: Timing, mode: str,
                velocity_age_s: Optional[float], velocity_timeout_s: float,
                profile_source: str, recording: str, late_in_window: int,
-               rejected_parameters: int) -> Tuple[str, str, Dict[str, Any]]:
+               rejected_parameters: int, profile_age_s: Optional[float] = None
+               ) -> Tuple[str, str, Dict[str, Any]]:
     """(level, message, values) of the simulation status."""
     lat = pacer.lateness_stats()
     critical = session.critical
@@ -46,6 +47,7 @@ def run_status(session: GearSession, pacer: Pacer, timing: Timing, mode: str,
         'velocity_age_s': 'never' if velocity_age_s is None else velocity_age_s,
         'velocity_stale': stale,
         'runway_profile': profile_source,
+        'runway_profile_age_s': 'never' if profile_age_s is None else profile_age_s,
         'critical_velocity_m_s': critical.speed_m_s if critical.found else 'none',
         'critical_velocity_km_h': critical.speed_km_h if critical.found else 'none',
         'speed_over_critical': (speed / critical.speed_m_s) if critical.found else 0.0,

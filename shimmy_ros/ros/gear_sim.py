@@ -434,12 +434,12 @@ class GearSimNode(Node):
         timing = Timing((sim - w['sim']) / span, (cpu - w['cpu']) / span)
         late = self.pacer.late_ticks - w['late']
         self._window = {'wall': wall, 'cpu': cpu, 'sim': sim, 'late': self.pacer.late_ticks}
-        age = None
-        if self.velocity_received_ns is not None:
-            age = (self.steady.now().nanoseconds - self.velocity_received_ns) * 1e-9
+        now_steady = self.steady.now().nanoseconds
+        ages = [None if t is None else (now_steady - t) * 1e-9
+                for t in (self.velocity_received_ns, self.profile_received_ns)]
         level, text, values = run_status(
-            self.session, self.pacer, timing, self.mode, age, self.p['velocity_timeout_s'],
-            self.profile_source, self.recorder.status, late, self.rejected_parameters)
+            self.session, self.pacer, timing, self.mode, ages[0], self.p['velocity_timeout_s'],
+            self.profile_source, self.recorder.status, late, self.rejected_parameters, ages[1])
         now = self.now_ns()
         status = (level, self.get_fully_qualified_name() + STATUS_SUFFIX, text, values)
         self._publish('diagnostics', msgs.diagnostics(now, [status]), now)
