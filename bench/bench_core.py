@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from shimmy_ros.core import model, stability  # noqa: E402
 from shimmy_ros.core.integrate import Simulator  # noqa: E402
-from shimmy_ros.core.model import State  # noqa: E402
+from shimmy_ros.core.model import RUNAWAY_LIMITS, State  # noqa: E402
 from shimmy_ros.core.parameters import load_parameters  # noqa: E402
 
 DT = 1e-3
@@ -44,13 +44,21 @@ def rk4_run(params, speed, duration, record_every=1):
     return seg.states[:, State.PSI]
 
 
+def _runaway(t, x):
+    # the same stop as the fixed-step integrator's: |psi| beyond the model's range
+    return abs(x[State.PSI]) - RUNAWAY_LIMITS[State.PSI]
+
+
+_runaway.terminal = True
+
+
 def ivp_run(params, speed, duration, method, rtol, atol):
     c = model.pack(params)
     x0 = np.zeros(9)
     x0[State.PSI] = 1e-3
     t_eval = np.arange(1, int(round(duration / DT)) + 1) * DT
     sol = solve_ivp(lambda t, x: model.rhs(x, speed, 0.0, 0.0, c), (0.0, duration), x0,
-                    method=method, rtol=rtol, atol=atol, t_eval=t_eval)
+                    method=method, rtol=rtol, atol=atol, t_eval=t_eval, events=_runaway)
     return sol.y[State.PSI]
 
 
@@ -123,8 +131,9 @@ def main():
         ivp_run(params, float(v), 10.0, 'RK45', rtol, rtol * 1e-3)
     t_ivp_subset = time.perf_counter() - t0
     t_ivp_all = t_ivp_subset * len(speeds) / len(subset)
-    print(f'\n(c) sweep of {len(speeds)} runs x 10 s (RK4, 1 ms): {t_sweep:.2f} s '
-          f'(target <= 5 s); {len(peaks)} peaks computed')
+    print(f'\n(c) sweep of {len(speeds)} runs x 10 s (RK4, 1 ms; runs that leave the model '
+          f'range stop there, in both solvers): {t_sweep:.2f} s (target <= 5 s); '
+          f'{len(peaks)} peaks computed')
     how = 'measured' if args.full else f'scaled from {len(subset)} runs'
     print(f'    looping solve_ivp RK45 rtol {rtol:.0e}: {t_ivp_all:.1f} s ({how}) '
           f'-> ratio {t_ivp_all / t_sweep:.1f}x')

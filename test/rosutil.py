@@ -21,7 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from conftest import REPO
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.cdr import MessageLibrary
-from shimmy_ros.ros.gear_sim import to_qos
+from shimmy_ros.ros.gear_sim import message_class, to_qos
 
 _counter = itertools.count()
 LIBRARY = MessageLibrary()
@@ -98,7 +98,7 @@ class Probe:
         topic = msgs.TOPICS[key]
         codec = LIBRARY.codec(topic.type_name)
         store = self.received.setdefault(key, [])
-        cls = _msg_class(topic.type_name)
+        cls = message_class(topic.type_name)
         self.node.create_subscription(
             cls, self.topic(key),
             lambda data: store.append((time.monotonic(), codec.decode(data))),
@@ -108,7 +108,7 @@ class Probe:
     def publisher(self, key: str, qos=None):
         topic = msgs.TOPICS[key]
         if key not in self._pubs:
-            self._pubs[key] = self.node.create_publisher(_msg_class(topic.type_name),
+            self._pubs[key] = self.node.create_publisher(message_class(topic.type_name),
                                                          self.topic(key), to_qos(qos or topic.qos))
         return self._pubs[key]
 
@@ -153,12 +153,6 @@ class Probe:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
-
-
-def _msg_class(type_name: str):
-    pkg, _, typ = type_name.split('/')
-    module = __import__(f'{pkg}.msg', fromlist=[typ])
-    return getattr(module, typ)
 
 
 def values(status) -> dict:

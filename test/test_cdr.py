@@ -6,14 +6,14 @@ import pytest
 from rosutil import Probe
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.cdr import CdrError, DefinitionError, MessageLibrary
+from shimmy_ros.ros.gear_sim import message_class
 
 LIB = MessageLibrary()
 
 
 def _wire_bytes(probe, type_name, obj):
     """Publish an rclpy message object and receive it raw: DDS's own serialization."""
-    from rosutil import _msg_class
-    cls = _msg_class(type_name)
+    cls = message_class(type_name)
     topic = f'{probe.ns}/cdr_{type_name.split("/")[-1].lower()}'
     got = []
     probe.node.create_subscription(cls, topic, got.append, 10, raw=True)

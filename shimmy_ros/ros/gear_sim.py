@@ -60,6 +60,12 @@ def to_qos(qos: msgs.Qos) -> QoSProfile:
                     else DurabilityPolicy.VOLATILE))
 
 
+def message_class(type_name: str):
+    """The rclpy message class of 'pkg/msg/Type'."""
+    pkg, _, typ = type_name.split('/')
+    return getattr(__import__(f'{pkg}.msg', fromlist=[typ]), typ)
+
+
 def schedule_from(p: Dict) -> SpeedSchedule:
     """The node's own velocity source from the ``velocity*`` parameters."""
     return SpeedSchedule(p['velocity_source'], p['velocity.constant_m_s'],
@@ -106,6 +112,7 @@ class GearSimNode(Node):
             self.mode, self.get_clock().now().nanoseconds)
         self.finished = False
         self._ready_since = None
+        self._divergence_logged = False
 
         self._codecs = {t.name: self.library.codec(t.type_name) for t in msgs.TOPICS.values()}
         self._pub = {}
@@ -113,7 +120,7 @@ class GearSimNode(Node):
             topic = msgs.TOPICS[key]
             if key == 'clock' and not self.publish_clock:
                 continue
-            self._pub[key] = self.create_publisher(self._msg_class(topic.type_name),
+            self._pub[key] = self.create_publisher(message_class(topic.type_name),
                                                    topic.name, to_qos(topic.qos))
         self._names = {key: pub.topic_name for key, pub in self._pub.items()}
         self.velocity_received_ns: Optional[int] = None
@@ -122,7 +129,7 @@ class GearSimNode(Node):
         for key, handler in (('velocity', self._on_velocity),
                              ('runway_profile', self._on_profile)):
             topic = msgs.TOPICS[key]
-            sub = self.create_subscription(self._msg_class(topic.type_name), topic.name,
+            sub = self.create_subscription(message_class(topic.type_name), topic.name,
                                            handler, to_qos(topic.qos), raw=True)
             self._names[key] = sub.topic_name
         self.add_pre_set_parameters_callback(self._count_bad_parameters)
@@ -147,7 +154,7 @@ class GearSimNode(Node):
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=self.steady)
         if self.mode == 'external':
             self.clock_start_ns: Optional[int] = None
-            self.create_subscription(self._msg_class(msgs.CLOCK), '/clock', self._on_clock,
+            self.create_subscription(message_class(msgs.CLOCK), '/clock', self._on_clock,
                                      to_qos(msgs.CLOCK_QOS), raw=True)
         else:
             self.start_steady_ns = self.steady.now().nanoseconds
@@ -156,12 +163,6 @@ class GearSimNode(Node):
         self._log_start()
 
     # helpers ---------------------------------------------------------------------------------
-
-    @staticmethod
-    def _msg_class(type_name: str):
-        pkg, _, typ = type_name.split('/')
-        module = __import__(f'{pkg}.msg', fromlist=[typ])
-        return getattr(module, typ)
 
     def _run_ns(self, sim_time_s: float) -> int:
         """Stamp of a simulated instant in the run's time base, ns."""
@@ -238,8 +239,7 @@ class GearSimNode(Node):
             stamp_ns = self._run_ns(self.session.sim.time_s)
             if sample is not None:
                 self._publish_sample(sample, stamp_ns)
-            elif self.session.diverged and self.session.diverged_at_s is not None \
-                    and not getattr(self, '_divergence_logged', False):
+            elif self.session.diverged and not self._divergence_logged:
                 self._divergence_logged = True
                 self.get_logger().error(
                     f'the state diverged at t = {self.session.diverged_at_s:.3f} s (speed '

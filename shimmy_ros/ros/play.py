@@ -21,7 +21,7 @@ import yaml
 from shimmy_ros.core import messages as msgs
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.mcap_io import read_run_reporting
-from shimmy_ros.ros.gear_sim import to_qos
+from shimmy_ros.ros.gear_sim import message_class, to_qos
 
 
 def qos_of(metadata: Dict[str, str]) -> msgs.Qos:
@@ -128,9 +128,8 @@ def main(argv=None) -> int:
     publishers = {}
     for topic in topics:
         channel = run.channels[topic]
-        pkg, _, typ = channel.type_name.split('/')
-        cls = getattr(__import__(f'{pkg}.msg', fromlist=[typ]), typ)
-        publishers[topic] = node.create_publisher(cls, topic, to_qos(qos_of(channel.metadata)))
+        publishers[topic] = node.create_publisher(message_class(channel.type_name), topic,
+                                                  to_qos(qos_of(channel.metadata)))
     merged = sorted((t, seq, topic, data) for topic in topics
                     for (t, data), seq in zip(run.channels[topic].messages,
                                               run.channels[topic].sequences))
