@@ -116,6 +116,25 @@ class Probe:
         topic = msgs.TOPICS[key]
         self.publisher(key, qos).publish(LIBRARY.codec(topic.type_name).encode(message))
 
+    def publish_until(self, key: str, message: dict, predicate, what: str, timeout=20.0,
+                      every=0.25) -> int:
+        """Publish until ``predicate`` holds, again every ``every`` s; returns times sent.
+
+        Best-effort inputs sent before the node's subscription accepts our publisher are
+        lost (discovery is not symmetric), so an input whose effect is awaited is repeated.
+        """
+        sent = 0
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.publish(key, message)
+            sent += 1
+            resend = time.monotonic() + every
+            while time.monotonic() < resend:
+                self.executor.spin_once(timeout_sec=0.01)
+                if predicate():
+                    return sent
+        raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
     def wait_matched(self, key: str, timeout=30.0):
         """Spin until the node subscribes to our ``key`` publisher and publishes to ours."""
         pub = self.publisher(key)

@@ -58,9 +58,9 @@ def test_states_and_forces_match_the_core_stepped_offline(run, tmp_path):
     assert float(values(probe.diagnostics())['runway_profile_age_s']) >= 0.0
     assert states[-1][1]['position'][5] * radius < bump_start - 5.0   # before the bump
     for speed in (12.0, 20.0):
-        probe.publish('velocity', msgs.twist(0, speed))
-        probe.spin_until(lambda: states[-1][1]['velocity'][5] == speed / radius,
-                         what=f'speed {speed}')
+        probe.publish_until('velocity', msgs.twist(0, speed),
+                            lambda: states[-1][1]['velocity'][5] == speed / radius,
+                            f'speed {speed}')
     probe.spin_until(lambda: states[-1][1]['position'][5] * radius > bump_start + 3.0,
                      what='bump passed')
     assert node.stop(signal.SIGINT) == 0
@@ -100,31 +100,33 @@ def test_bad_inputs_are_rejected_counted_and_the_simulation_goes_on(run):
     states = probe.subscribe('gear_states')
     probe.subscribe('diagnostics')
     probe.spin_until(lambda: len(states) > 5, what='first states')
-    for bad in (float('nan'), float('inf'), -3.0, 1e6):
-        probe.publish('velocity', msgs.twist(0, bad))
-        probe.spin_for(0.05)
-    bad_profiles = [
-        _path([], []),
-        _path([0.0, 2.0, 1.0], [0.0, 0.0, 0.0]),
-        _path([0.0, 1.0, 2.0], [0.0, float('nan'), 0.0]),
-        _path(list(np.arange(51.0)), [0.0] * 51),
+    bad_inputs = [
+        ('velocity', msgs.twist(0, float('nan')), 'velocity_non_finite'),
+        ('velocity', msgs.twist(0, float('inf')), 'velocity_non_finite'),
+        ('velocity', msgs.twist(0, -3.0), 'velocity_negative'),
+        ('velocity', msgs.twist(0, 1e6), 'velocity_absurd'),
+        ('runway_profile', _path([], []), 'profile_empty'),
+        ('runway_profile', _path([0.0, 2.0, 1.0], [0.0, 0.0, 0.0]), 'profile_non_monotonic'),
+        ('runway_profile', _path([0.0, 1.0, 2.0], [0.0, float('nan'), 0.0]),
+         'profile_non_finite'),
+        ('runway_profile', _path(list(np.arange(51.0)), [0.0] * 51), 'profile_oversized'),
     ]
-    for path in bad_profiles:
-        probe.publish('runway_profile', path)
-        probe.spin_for(0.1)
-    count = len(states)
+    sent = {}
 
-    def counted():
+    def count(kind):
         status = probe.diagnostics()
-        return status is not None and values(status).get('rejected_total') == '8'
-    probe.spin_until(counted, timeout=10.0, what='8 rejections in diagnostics')
+        return int(values(status).get(f'rejected.{kind}', 0)) if status else 0
+    for key, message, kind in bad_inputs:
+        before = count(kind)
+        sent[kind] = sent.get(kind, 0) + probe.publish_until(
+            key, message, lambda: count(kind) > before, f'{kind} counted')
+    count_states = len(states)
     v = values(probe.diagnostics())
-    assert v['rejected.velocity_non_finite'] == '2'
-    assert v['rejected.velocity_negative'] == '1' and v['rejected.velocity_absurd'] == '1'
-    for kind in ('empty', 'non_monotonic', 'non_finite', 'oversized'):
-        assert v[f'rejected.profile_{kind}'] == '1'
+    for kind, n in sent.items():       # counted once per message received, never more
+        assert 1 <= int(v[f'rejected.{kind}']) <= n, (kind, v)
+    assert int(v['rejected_total']) == sum(int(v[f'rejected.{k}']) for k in sent)
     assert v['velocity_source'] == 'constant' and v['speed_m_s'] == '15'
-    probe.spin_until(lambda: len(states) > count + 20, what='states after the bad inputs')
+    probe.spin_until(lambda: len(states) > count_states + 20, what='states after bad inputs')
     for _, m in states:
         assert all(math.isfinite(x) for x in m['position'] + m['velocity'])
     assert 'rejected velocity' in node.log()
@@ -189,7 +191,8 @@ def test_services_reset_disturb_pause_and_divergence(run):
     probe.spin_until(lambda: len(states) > frozen + 10, what='states after resume')
 
     # far above the critical velocity the disturbance grows until the model diverges
-    probe.publish('velocity', msgs.twist(0, 60.0))
+    probe.publish_until('velocity', msgs.twist(0, 60.0),
+                        lambda: states[-1][1]['velocity'][5] == 60.0 / 0.18, 'speed 60')
     probe.call(Trigger, 'disturb', Trigger.Request())
 
     def diverged():
@@ -200,8 +203,8 @@ def test_services_reset_disturb_pause_and_divergence(run):
     for _, m in states:
         assert all(math.isfinite(x) for x in m['position'] + m['velocity'])
     assert not probe.call(Trigger, 'disturb', Trigger.Request()).success
-    probe.publish('velocity', msgs.twist(0, 10.0))
-    probe.spin_for(0.1)
+    probe.publish_until('velocity', msgs.twist(0, 10.0),
+                        lambda: values(probe.diagnostics())['speed_m_s'] == '10', 'speed 10')
     count = len(states)
     assert probe.call(Trigger, 'reset', Trigger.Request()).success
     probe.spin_until(lambda: len(states) > count + 10, what='states after reset')

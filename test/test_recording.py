@@ -39,17 +39,17 @@ def _drive(probe, with_events=True):
         status = probe.diagnostics()
         return status is not None and '"topic"' in values(status)['runway_profile']
     probe.spin_until(has_profile, what='profile received')
-    probe.publish('velocity', msgs.twist(0, 12.0))
-    probe.spin_until(lambda: abs(states[-1][1]['velocity'][5] - 12.0 / 0.18) < 1e-9,
-                     what='speed 12')
+    probe.publish_until('velocity', msgs.twist(0, 12.0),
+                        lambda: abs(states[-1][1]['velocity'][5] - 12.0 / 0.18) < 1e-9,
+                        'speed 12')
     if with_events:
         assert probe.call(Trigger, 'disturb', Trigger.Request()).success
         from test_gear_sim_node import _set
         assert _set(probe, 'gear.torsional_damping_nm_s_per_rad', 9.0).successful
     probe.publish('velocity', msgs.twist(0, float('nan')))          # rejected, still recorded
-    probe.publish('velocity', msgs.twist(0, 18.0))
-    probe.spin_until(lambda: abs(states[-1][1]['velocity'][5] - 18.0 / 0.18) < 1e-9,
-                     what='speed 18')
+    probe.publish_until('velocity', msgs.twist(0, 18.0),
+                        lambda: abs(states[-1][1]['velocity'][5] - 18.0 / 0.18) < 1e-9,
+                        'speed 18')
     probe.spin_for(0.5)
     return states
 
