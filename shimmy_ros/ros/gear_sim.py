@@ -147,7 +147,7 @@ class GearSimNode(Node):
                                  on_error=lambda m: self.get_logger().error(
                                      f'recording stopped, the simulation goes on: {m}'))
         if self.p['record']:
-            self._start_recording()
+            self._start_recording(announce=False)      # the start line says where
 
         self._window = {'wall': time.monotonic(), 'cpu': time.process_time(),
                         'sim': 0.0, 'late': 0}
@@ -400,7 +400,7 @@ class GearSimNode(Node):
             response.message = f'stopped, wrote {path}' if path else 'was not recording'
         return response
 
-    def _start_recording(self) -> bool:
+    def _start_recording(self, announce: bool = True) -> bool:
         try:
             path = self.recorder.start(Path(self.p['record_dir']), self._run_metadata(),
                                        self.p['record_flush_interval_s'])
@@ -409,7 +409,8 @@ class GearSimNode(Node):
             return False
         if self._profile_bytes is not None:      # the profile in use came from the topic
             self.recorder.write(self._names['runway_profile'], self.now_ns(), self._profile_bytes)
-        self.get_logger().info(f'recording to {path}')
+        if announce:
+            self.get_logger().info(f'recording to {path}')
         return True
 
     def _run_metadata(self) -> Dict:
