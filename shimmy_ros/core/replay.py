@@ -20,16 +20,13 @@ from shimmy_ros.core import runway
 from shimmy_ros.core.cdr import MessageLibrary
 from shimmy_ros.core.errors import RecordingError, ShimmyError
 from shimmy_ros.core.mcap_io import RunFile, RunWriter
-from shimmy_ros.core.parameters import (
-    apply_overrides, convert_value, field_names, from_mapping, GearParameters)
+from shimmy_ros.core.parameters import apply_overrides, from_mapping, GearParameters
 from shimmy_ros.core.session import GearSession, SpeedSchedule
 
 #: Topic names of an offline run (the node's, in the root namespace).
 OFFLINE_TOPICS = {'gear_states': '/gear_states', 'tire_wrench': '/tire_wrench',
                   'clock': '/clock', 'velocity': '/velocity',
                   'runway_profile': '/runway_profile', 'events': '/gear_sim/events'}
-VELOCITY_KEYS = ('velocity_source', 'velocity.constant_m_s', 'velocity.ramp_start_m_s',
-                 'velocity.ramp_rate_m_s2', 'velocity.ramp_end_m_s')
 
 
 @dataclasses.dataclass(order=True)
@@ -121,17 +118,7 @@ class RunEngine:
         elif kind == 'disturb':
             s.disturb(event['psi_rad'])
         elif kind == 'parameters':
-            changes = event['changes']
-            gear = {n: getattr(s.params, n) for n in field_names()}
-            for name, value in changes.items():
-                if name.startswith('gear.'):
-                    gear[name[5:]] = convert_value(name[5:], value)
-                else:
-                    self.node[name] = value
-            if any(n.startswith('gear.') for n in changes):
-                s.set_parameters(from_mapping(gear, 'recorded parameter change'))
-            if any(n in VELOCITY_KEYS for n in changes):
-                s.set_schedule(schedule_from(self.node))
+            self.node = s.apply_changes(self.node, event['changes'])
 
     def run(self, n_periods: int, inputs: Sequence[TimedInput] = (),
             progress: Optional[Progress] = None) -> int:
@@ -161,13 +148,6 @@ class RunEngine:
         return published
 
 
-def schedule_from(node: Dict[str, Any]) -> SpeedSchedule:
-    """The velocity schedule named by node-parameter settings."""
-    return SpeedSchedule(node['velocity_source'], node['velocity.constant_m_s'],
-                         node['velocity.ramp_start_m_s'], node['velocity.ramp_rate_m_s2'],
-                         node['velocity.ramp_end_m_s'])
-
-
 def run_metadata(session: GearSession, node: Dict[str, Any], epoch_ns: int,
                  topics: Dict[str, str], source: str, extra: Optional[dict] = None) -> dict:
     """The ``shimmy_ros`` metadata record of a run (the node writes the same keys)."""
@@ -193,7 +173,8 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
     params = apply_overrides(params, overrides)
     node = meta['node_parameters']
     profile = runway.from_settings(node)
-    session = GearSession(params, schedule_from(node), profile, meta['model_step_s'],
+    session = GearSession(params, SpeedSchedule.from_settings(node), profile,
+                          meta['model_step_s'],
                           meta['steps_per_period'], initial_disturbance_rad=0.0)
     session.restore(meta['start'])
     return session, meta

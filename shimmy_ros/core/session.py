@@ -11,7 +11,7 @@ period, so their trajectories are the same for the same inputs.
 import collections
 import dataclasses
 import math
-from typing import Deque, Dict, Optional
+from typing import Any, Deque, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -19,8 +19,9 @@ from shimmy_ros.core import model, stability
 from shimmy_ros.core.errors import InputError, ShimmyError
 from shimmy_ros.core.integrate import check_speed, Simulator, Status
 from shimmy_ros.core.model import State
-from shimmy_ros.core.parameters import GearParameters
+from shimmy_ros.core.parameters import convert_value, from_mapping, GearParameters
 from shimmy_ros.core.runway import flat, RunwayProfile
+from shimmy_ros.core.settings import choices_of
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +43,13 @@ class SpeedSchedule:
             raise InputError(f'ramp rate must be finite and non-negative, got '
                              f'{self.ramp_rate_m_s2!r} m/s^2')
 
+    @classmethod
+    def from_settings(cls, settings: Dict[str, Any]) -> 'SpeedSchedule':
+        """The schedule named by run settings (the node's ``velocity*`` parameters)."""
+        return cls(settings['velocity_source'], settings['velocity.constant_m_s'],
+                   settings['velocity.ramp_start_m_s'], settings['velocity.ramp_rate_m_s2'],
+                   settings['velocity.ramp_end_m_s'])
+
     def speeds(self, t0_s: float, dt_s: float, n: int) -> np.ndarray:
         """Speed held over each of n steps starting at t0 (sampled at each step start)."""
         if self.kind == 'constant':
@@ -57,6 +65,34 @@ class SpeedSchedule:
             return f'constant {self.constant_m_s:g} m/s'
         return (f'ramp {self.ramp_start_m_s:g} -> {self.ramp_end_m_s:g} m/s at '
                 f'{self.ramp_rate_m_s2:g} m/s^2')
+
+
+#: The run settings that make up the node's own velocity source.
+VELOCITY_SETTINGS = ('velocity_source', 'velocity.constant_m_s', 'velocity.ramp_start_m_s',
+                     'velocity.ramp_rate_m_s2', 'velocity.ramp_end_m_s')
+
+
+def changed_settings(params: GearParameters, settings: Dict[str, Any],
+                     changes: Dict[str, Any]) -> Tuple[GearParameters, Dict[str, Any]]:
+    """Gear parameters and run settings after ``changes`` ({parameter name: value}).
+
+    ``gear.<name>`` entries change the gear, the others the run settings. Everything is
+    validated together (a ShimmyError names the bad value) before anything is used.
+    """
+    gear = params.to_dict()
+    new = dict(settings)
+    for name, value in changes.items():
+        if name.startswith('gear.'):
+            gear[name[len('gear.'):]] = convert_value(name[len('gear.'):], value)
+            continue
+        choices = choices_of(name)
+        if choices and value not in choices:
+            raise InputError(f'{name} must be one of {", ".join(choices)}, got {value!r}',
+                             'parameter')
+        new[name] = value
+    result = from_mapping(gear, source='gear.* parameters')
+    SpeedSchedule.from_settings(new)
+    return result, new
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,6 +156,16 @@ class GearSession:
         self.sim.set_parameters(params)
         self._critical = stability.critical_velocity(params)
         self._verdict_cache = (None, None)
+
+    def apply_changes(self, settings: Dict[str, Any], changes: Dict[str, Any]
+                      ) -> Dict[str, Any]:
+        """Apply validated parameter changes between periods; returns the new run settings."""
+        params, new = changed_settings(self.params, settings, changes)
+        if any(name.startswith('gear.') for name in changes):
+            self.set_parameters(params)
+        if any(name in VELOCITY_SETTINGS for name in changes):
+            self.set_schedule(SpeedSchedule.from_settings(new))
+        return new
 
     def set_schedule(self, schedule: SpeedSchedule) -> None:
         """Switch to the node's own velocity source (forgetting any external velocity)."""

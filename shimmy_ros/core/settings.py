@@ -73,6 +73,14 @@ NODE_PARAMS = [
 ]
 
 
+def choices_of(name: str) -> Optional[Tuple[str, ...]]:
+    """Allowed values of a string setting (None when free)."""
+    for p in NODE_PARAMS:
+        if p.name == name:
+            return p.choices
+    return None
+
+
 def defaults() -> Dict[str, Any]:
     """{name: default} of every run setting."""
     return {p.name: p.default for p in NODE_PARAMS}

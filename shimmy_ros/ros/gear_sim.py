@@ -33,11 +33,11 @@ from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.mcap_io import Recorder, TIMEBASE_METADATA
 from shimmy_ros.core.monitor import run_status, STATUS_SUFFIX, Timing
 from shimmy_ros.core.pacing import Pacer
-from shimmy_ros.core.parameters import (
-    convert_value, default_parameter_file, field_names, from_mapping, load_parameters)
-from shimmy_ros.core.session import GearSession, SpeedSchedule
+from shimmy_ros.core.parameters import default_parameter_file, from_mapping, load_parameters
+from shimmy_ros.core.session import (
+    changed_settings, GearSession, SpeedSchedule, VELOCITY_SETTINGS)
 from shimmy_ros.ros import node_params
-from shimmy_ros.ros.node_params import choices_of, expected_type
+from shimmy_ros.ros.node_params import expected_type
 
 #: Wall time one as-fast-as-possible callback may run before yielding to the executor, s.
 AFAP_SLICE_S = 0.005
@@ -66,13 +66,6 @@ def message_class(type_name: str):
     return getattr(__import__(f'{pkg}.msg', fromlist=[typ]), typ)
 
 
-def schedule_from(p: Dict) -> SpeedSchedule:
-    """The node's own velocity source from the ``velocity*`` parameters."""
-    return SpeedSchedule(p['velocity_source'], p['velocity.constant_m_s'],
-                         p['velocity.ramp_start_m_s'], p['velocity.ramp_rate_m_s2'],
-                         p['velocity.ramp_end_m_s'])
-
-
 class GearSimNode(Node):
     """The gear_sim node (see the module docstring)."""
 
@@ -94,7 +87,8 @@ class GearSimNode(Node):
                 raise StartupError(f'publish period 1/{rate:g} Hz is not a whole number of '
                                    f'model steps of {dt:g} s')
             profile = runway.from_settings(self.p)
-            self.session = GearSession(params, schedule_from(self.p), profile, dt, steps,
+            self.session = GearSession(params, SpeedSchedule.from_settings(self.p), profile,
+                                       dt, steps,
                                        self.p['initial_disturbance_rad'])
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
@@ -322,24 +316,9 @@ class GearSimNode(Node):
                                           f'{reason}', throttle_duration_sec=1.0)
         return parameters
 
-    def _candidate(self, parameters):
-        values = {name: self.get_parameter(f'gear.{name}').value for name in field_names()}
-        node = {name: self.get_parameter(name).value for name in self.p}
-        for param in parameters:
-            if param.name.startswith('gear.'):
-                name = param.name[len('gear.'):]
-                values[name] = convert_value(name, param.value)
-            elif param.name in node:
-                choices = choices_of(param.name)
-                if choices and param.value not in choices:
-                    raise ShimmyError(f'{param.name} must be one of {", ".join(choices)}, '
-                                      f'got {param.value!r}')
-                node[param.name] = param.value
-        return from_mapping(values, source='gear.* parameters'), schedule_from(node), node
-
     def _validate_parameters(self, parameters) -> SetParametersResult:
         try:
-            self._candidate(parameters)
+            changed_settings(self.session.params, self.p, {p.name: p.value for p in parameters})
         except ShimmyError as exc:
             self.rejected_parameters += 1
             self.get_logger().warning(f'rejected parameter change: {exc}',
@@ -348,18 +327,14 @@ class GearSimNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters) -> None:
-        gear, schedule, node = self._candidate([])
-        names = {p.name for p in parameters}
-        self._event('parameters', changes={p.name: p.value for p in parameters})
-        if any(n.startswith('gear.') for n in names):
-            self.session.set_parameters(gear)
+        changes = {p.name: p.value for p in parameters}
+        self._event('parameters', changes=changes)
+        self.p = self.session.apply_changes(self.p, changes)
+        if any(name.startswith('gear.') for name in changes):
             self.get_logger().info(f'gear parameters changed: critical velocity '
                                    f'{self.session.critical.describe()}')
-        if names & {'velocity_source', 'velocity.constant_m_s', 'velocity.ramp_start_m_s',
-                    'velocity.ramp_rate_m_s2', 'velocity.ramp_end_m_s'}:
-            self.session.set_schedule(schedule)
-            self.get_logger().info(f'velocity source: {schedule.describe()}')
-        self.p.update(node)
+        if any(name in VELOCITY_SETTINGS for name in changes):
+            self.get_logger().info(f'velocity source: {self.session.schedule.describe()}')
 
     # services ----------------------------------------------------------------------------------
 

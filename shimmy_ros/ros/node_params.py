@@ -6,7 +6,7 @@ whole before anything is applied. Everything structural (rates, modes, runway, r
 directory) is read-only after start.
 """
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict
 
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType)
@@ -50,14 +50,6 @@ def declare_gear_params(node, defaults: Dict[str, Any]) -> Dict[str, Any]:
         value = defaults[name]
         values[name] = node.declare_parameter(f'gear.{name}', value, d).value
     return values
-
-
-def choices_of(name: str) -> Optional[Tuple[str, ...]]:
-    """Allowed values of a string parameter (None when free)."""
-    for p in NODE_PARAMS:
-        if p.name == name:
-            return p.choices
-    return None
 
 
 def expected_type(name: str) -> int:

@@ -14,8 +14,8 @@ from shimmy_ros.core.cdr import MessageLibrary
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.mcap_io import new_run_path, RunWriter
 from shimmy_ros.core.parameters import apply_overrides, default_parameter_file, load_parameters
-from shimmy_ros.core.replay import OFFLINE_TOPICS, Progress, run_metadata, RunEngine, schedule_from
-from shimmy_ros.core.session import GearSession
+from shimmy_ros.core.replay import OFFLINE_TOPICS, Progress, run_metadata, RunEngine
+from shimmy_ros.core.session import GearSession, SpeedSchedule
 from shimmy_ros.core.settings import defaults
 
 EPILOG = """examples:
@@ -115,7 +115,8 @@ def main(argv=None) -> int:
                               f'steps of {args.step:g} s')
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ShimmyError(f'duration must be positive, got {args.duration!r} s')
-        session = GearSession(params, schedule_from(node), runway.from_settings(node),
+        session = GearSession(params, SpeedSchedule.from_settings(node),
+                              runway.from_settings(node),
                               args.step, steps, args.disturbance)
         library = MessageLibrary()
         path = args.output or new_run_path(args.out_dir, 'shimmy_simulate')
