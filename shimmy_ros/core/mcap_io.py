@@ -330,9 +330,7 @@ class Recorder:
         try:
             self.writer.add_metadata(name, values)
         except RecordingError as exc:
-            self.writer = None
-            self.status = f'failed: {exc}'
-            self.on_error(str(exc))
+            self._fail(exc)
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Record one message of a registered topic (no-op when not recording)."""
@@ -341,9 +339,7 @@ class Recorder:
         try:
             self.writer.write(self._ids[topic], log_time_ns, data)
         except RecordingError as exc:
-            self.writer = None
-            self.status = f'failed: {exc}'
-            self.on_error(str(exc))
+            self._fail(exc)
 
     def stop(self) -> Optional[Path]:
         """Finalise the open file (if any); returns its path."""
@@ -354,6 +350,10 @@ class Recorder:
             writer.close()
             self.status = 'off'
         except RecordingError as exc:
-            self.status = f'failed: {exc}'
-            self.on_error(str(exc))
+            self._fail(exc)
         return writer.path
+
+    def _fail(self, exc: RecordingError) -> None:
+        self.writer = None
+        self.status = f'failed: {exc}'
+        self.on_error(str(exc))

@@ -34,6 +34,7 @@ from shimmy_ros.core.mcap_io import Recorder, TIMEBASE_METADATA
 from shimmy_ros.core.monitor import run_status, STATUS_SUFFIX, Timing
 from shimmy_ros.core.pacing import Pacer
 from shimmy_ros.core.parameters import default_parameter_file, from_mapping, load_parameters
+from shimmy_ros.core.replay import run_metadata
 from shimmy_ros.core.session import (
     changed_settings, GearSession, SpeedSchedule, VELOCITY_SETTINGS)
 from shimmy_ros.ros import node_params
@@ -391,14 +392,8 @@ class GearSimNode(Node):
     def _run_metadata(self) -> Dict:
         node = {name: self.get_parameter(name).value for name in self.p}
         node['use_sim_time'] = self.get_parameter('use_sim_time').value
-        return {'package_version': __version__, 'gear_parameters': self.session.params.to_dict(),
-                'gear_file': str(self.gear_file), 'node_parameters': node,
-                'runway_profile': self.session.sim.profile.source, 'mode': self.mode,
-                'topics': self._names, 'model_step_s': self.session.sim.dt_s,
-                'steps_per_period': self.session.steps_per_period,
-                'initial_disturbance_rad': self.p['initial_disturbance_rad'],
-                'epoch_ns': self.epoch_ns, 'period_s': self.session.period_s,
-                'start': self.session.snapshot()}
+        return run_metadata(self.session, node, self.epoch_ns, self._names, self.mode,
+                            {'gear_file': str(self.gear_file)})
 
     # diagnostics -------------------------------------------------------------------------------
 
