@@ -7,7 +7,8 @@ case the bench checks that both give the same bits, then times n steps of each
 (interleaved, min and median of the repeats) and prints ns per step and the ratio.
 
 Cases: the default gear (saturating tire) on a flat runway at 15 m/s and on an ISO 8608
-class C runway at 25 m/s (a limit cycle), the paper's cubic law at 15 m/s; and a decaying
+class C runway at 25 m/s (a limit cycle), the paper's cubic law at 15 m/s, the default
+gear at 25 m/s with an external strut-axis moment (an actuator's input); and a decaying
 run whose states are already tiny (scaled to 1e-305), which without the flush of
 ``integrate.FLUSH_BELOW`` turns subnormal: the C floor is built twice, with and without
 the flush, to show what the flush saves. Targets: project step within 1.5x of the floor;
@@ -56,8 +57,8 @@ def build_floor(directory: Path, flush_below: float) -> ctypes.CDLL:
                     '-o', str(lib), str(SOURCE), '-lm'], check=True)
     so = ctypes.CDLL(str(lib))
     dbl, i64 = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
-    so.gear_integrate.argtypes = [dbl, dbl, dbl, ctypes.c_int64, ctypes.c_double, dbl, dbl,
-                                  dbl, ctypes.c_int64, i64, dbl, ctypes.c_int64, i64]
+    so.gear_integrate.argtypes = [dbl, dbl, dbl, dbl, ctypes.c_int64, ctypes.c_double, dbl,
+                                  dbl, dbl, ctypes.c_int64, i64, dbl, ctypes.c_int64, i64]
     so.gear_integrate.restype = ctypes.c_int
     return so
 
@@ -66,7 +67,7 @@ def _ptr(a, kind=ctypes.c_double):
     return a.ctypes.data_as(ctypes.POINTER(kind))
 
 
-def run_c(so, x0, speeds, c, profile):
+def run_c(so, x0, speeds, c, profile, moments):
     """n steps of the floor; returns (state, distance, status, steps done)."""
     x = np.array(x0, dtype=float)
     s = np.zeros(1)
@@ -74,15 +75,17 @@ def run_c(so, x0, speeds, c, profile):
     idx = np.ascontiguousarray(integrate._LIMIT_INDEX)
     val = np.ascontiguousarray(integrate._LIMIT_VALUE)
     ps, pz = profile.distance_m, profile.elevation_m
-    status = so.gear_integrate(_ptr(x), _ptr(s), _ptr(speeds), speeds.size, DT, _ptr(c),
+    status = so.gear_integrate(_ptr(x), _ptr(s), _ptr(speeds), _ptr(moments), speeds.size,
+                               DT, _ptr(c),
                                _ptr(ps), _ptr(pz), ps.size, _ptr(idx, ctypes.c_int64),
                                _ptr(val), idx.size, _ptr(done, ctypes.c_int64))
     return x, float(s[0]), status, int(done[0])
 
 
-def run_project(x0, speeds, c, profile):
+def run_project(x0, speeds, c, profile, moments):
     """n steps of the project's compiled integrator (one record at the end)."""
-    seg = integrate.integrate(x0, 0.0, speeds, DT, c, profile, record_every=speeds.size)
+    seg = integrate.integrate(x0, 0.0, speeds, DT, c, profile, record_every=speeds.size,
+                              moments_nm=moments)
     return seg.state, seg.distance_end_m, int(seg.status), seg.steps_done
 
 
@@ -111,6 +114,8 @@ def main():
         ('paper_cubic, flat, 15 m/s', gear.replace(tire_law='paper_cubic'), runway.flat(),
          15.0, x_small),
         ('decaying, states at 1e-305', gear, runway.flat(), 15.0, x_mixed * 1e-302),
+        ('default gear, 25 m/s, strut moment 3 sin(60 t)', gear, runway.flat(), 25.0,
+         x_small),
     ]
     with tempfile.TemporaryDirectory() as tmp:
         floor = build_floor(Path(tmp), integrate.FLUSH_BELOW)
@@ -123,11 +128,15 @@ def main():
         for label, params, profile, speed, x0 in cases:
             c = model.pack(params)
             speeds = np.full(args.steps, speed)
-            run_project(x0, speeds[:10], c, profile)          # compile / load from cache
-            a, b = run_project(x0, speeds, c, profile), run_c(floor, x0, speeds, c, profile)
+            moments = np.zeros(args.steps)
+            if 'moment' in label:        # an actuator's moment, held over each step
+                moments = 3.0 * np.sin(60.0 * DT * np.arange(args.steps))
+            run_project(x0, speeds[:10], c, profile, moments[:10])   # compile / load
+            a = run_project(x0, speeds, c, profile, moments)
+            b = run_c(floor, x0, speeds, c, profile, moments)
             same = bool(np.array_equal(a[0], b[0]) and a[1:] == b[1:])
-            tp = timed(lambda: run_project(x0, speeds, c, profile), args.repeat)
-            tc = timed(lambda: run_c(floor, x0, speeds, c, profile), args.repeat)
+            tp = timed(lambda: run_project(x0, speeds, c, profile, moments), args.repeat)
+            tc = timed(lambda: run_c(floor, x0, speeds, c, profile, moments), args.repeat)
             ns = [1e9 * min(t) / args.steps for t in (tp, tc)]
             med = [1e9 * statistics.median(t) / args.steps for t in (tp, tc)]
             ratio = ns[0] / ns[1]
@@ -138,8 +147,9 @@ def main():
         c = model.pack(gear)
         x0 = x_mixed * 1e-302
         speeds = np.full(args.steps, 15.0)
-        t_nf = timed(lambda: run_c(no_flush, x0, speeds, c, runway.flat()), args.repeat)
-        t_p = timed(lambda: run_project(x0, speeds, c, runway.flat()), args.repeat)
+        zero = np.zeros(args.steps)
+        t_nf = timed(lambda: run_c(no_flush, x0, speeds, c, runway.flat(), zero), args.repeat)
+        t_p = timed(lambda: run_project(x0, speeds, c, runway.flat(), zero), args.repeat)
         nf = 1e9 * min(t_nf) / args.steps
         fl = 1e9 * min(t_p) / args.steps
         print(f'tiny states (1e-305): project with flush {fl:.1f} ns/step = '

@@ -62,7 +62,7 @@ def _generic_gear_steps(x, v, s0, h, c, prof_s, prof_z, n):
     out = np.empty_like(x)
     s = s0
     for _ in range(n):
-        rk4_step(gear_derivative, 0.0, x, h, (c, v, s, prof_s, prof_z), work, out)
+        rk4_step(gear_derivative, 0.0, x, h, (c, v, s, prof_s, prof_z, 0.0), work, out)
         x, out = out, x
         s = s + v * h
     return x
@@ -78,7 +78,7 @@ def test_gear_step_is_the_generic_rk4_step_bit_for_bit(params):
                                   profile.elevation_m, 500)
     assert np.array_equal(seg.state, generic)
     work, out = np.empty((5, 9)), np.empty(9)
-    gear_rk4_step(x0, 17.0, 0.3, 1e-3, c, profile.distance_m, profile.elevation_m, work, out)
+    gear_rk4_step(x0, 17.0, 0.0, 0.3, 1e-3, c, profile.distance_m, profile.elevation_m, work, out)
     assert np.array_equal(out, _generic_gear_steps(x0.copy(), 17.0, 0.3, 1e-3, c,
                                                    profile.distance_m, profile.elevation_m, 1))
 
@@ -90,7 +90,7 @@ def _generic_gear_history(x, v, h, c, prof_s, prof_z, n):
     out = np.empty((n, x.shape[0]))
     s = 0.0
     for k in range(n):
-        rk4_step(gear_derivative, 0.0, x, h, (c, v, s, prof_s, prof_z), work, out[k])
+        rk4_step(gear_derivative, 0.0, x, h, (c, v, s, prof_s, prof_z, 0.0), work, out[k])
         x = out[k]
         s = s + v * h
     return out

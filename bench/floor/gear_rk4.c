@@ -58,7 +58,7 @@ static inline double torsional_spring(double psi, const double *c)
 }
 
 static inline void rhs(double *dx, const double *x, double v, double q, double q_dot,
-                       const double *c)
+                       double m_a, const double *c)
 {
     double psi = x[S_PSI], psi_dot = x[S_PSI_DOT], delta = x[S_DELTA];
     double delta_dot = x[S_DELTA_DOT], z_t = x[S_Z_T], z_t_dot = x[S_Z_T_DOT];
@@ -80,7 +80,7 @@ static inline void rhs(double *dx, const double *x, double v, double q, double q
     double spring = torsional_spring(psi, c);
     if (c[C_FRICTION] > 0.0) spring += c[C_FRICTION] * tanh(psi_dot / c[C_FRICTION_W]);
     dx[S_PSI_DOT] = -(c[C_C_PSI] * psi_dot + spring + gyro_vert + gyro_swivel
-                      + f_r * (c[C_R] * tau + c[C_E]) - f_v * a_tau) / c[C_I_Z];
+                      + f_r * (c[C_R] * tau + c[C_E]) - f_v * a_tau - m_a) / c[C_I_Z];
     dx[S_DELTA_DOT] = -(c[C_C_DELTA] * delta_dot + c[C_K_DELTA] * delta - gyro_vert
                         - gyro_tilt - f_v * c[C_E_EFF] * sin(theta)
                         + c[C_L_G] * f_r * cos(theta) * cos_tau) / c[C_I_X];
@@ -92,30 +92,33 @@ static inline void rhs(double *dx, const double *x, double v, double q, double q
         / c[C_SIGMA];
 }
 
-static inline void rk4_step(const double *x, double v, double s0, double h, const double *c,
+static inline void rk4_step(const double *x, double v, double m_a, double s0, double h,
+                            const double *c,
                             const double *ps, const double *pz, int64_t np, double *x_next)
 {
     double k1[N_STATES], k2[N_STATES], k3[N_STATES], k4[N_STATES], st[N_STATES];
     double q, slope;
     sample_profile(ps, pz, np, s0, &q, &slope);
-    rhs(k1, x, v, q, v * slope, c);
+    rhs(k1, x, v, q, v * slope, m_a, c);
     for (int i = 0; i < N_STATES; i++) st[i] = x[i] + 0.5 * h * k1[i];
     sample_profile(ps, pz, np, s0 + v * (0.5 * h), &q, &slope);
-    rhs(k2, st, v, q, v * slope, c);
+    rhs(k2, st, v, q, v * slope, m_a, c);
     for (int i = 0; i < N_STATES; i++) st[i] = x[i] + 0.5 * h * k2[i];
-    rhs(k3, st, v, q, v * slope, c);
+    rhs(k3, st, v, q, v * slope, m_a, c);
     for (int i = 0; i < N_STATES; i++) st[i] = x[i] + h * k3[i];
     sample_profile(ps, pz, np, s0 + v * h, &q, &slope);
-    rhs(k4, st, v, q, v * slope, c);
+    rhs(k4, st, v, q, v * slope, m_a, c);
     for (int i = 0; i < N_STATES; i++) {
         double xi = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         x_next[i] = fabs(xi) < FLUSH_BELOW ? 0.0 : xi;
     }
 }
 
-/* n steps from x (updated in place) at distance *s; returns the status of _status
- * (0 ok, 1 non-finite, 2 runaway) and the steps done in *done. */
-int gear_integrate(double *x, double *s, const double *speeds, int64_t n, double dt,
+/* n steps from x (updated in place) at distance *s, speeds[k] and the external strut-axis
+ * moment moments[k] held over step k; returns the status of _status (0 ok, 1 non-finite,
+ * 2 runaway) and the steps done in *done. */
+int gear_integrate(double *x, double *s, const double *speeds, const double *moments,
+                   int64_t n, double dt,
                    const double *c, const double *ps, const double *pz, int64_t np,
                    const int64_t *limit_index, const double *limit_value, int64_t n_limits,
                    int64_t *done)
@@ -125,7 +128,7 @@ int gear_integrate(double *x, double *s, const double *speeds, int64_t n, double
     *done = 0;
     for (int64_t k = 0; k < n; k++) {
         double v = speeds[k];
-        rk4_step(x, v, dist, dt, c, ps, pz, np, x_new);
+        rk4_step(x, v, moments[k], dist, dt, c, ps, pz, np, x_new);
         for (int i = 0; i < N_STATES; i++)
             if (!isfinite(x_new[i])) { *s = dist; return 1; }
         for (int64_t j = 0; j < n_limits; j++)

@@ -4,8 +4,8 @@
   right-hand side ``f(t, x, p, out)``; its work per step is fixed (four evaluations).
   :func:`gear_rk4_step` is the same step of the gear model written out for speed.
 * :func:`integrate` advances the gear model over a sequence of steps, each with its own
-  forward speed (held over the step), sampling the runway table at the tire contact from
-  the distance travelled. It stops at the first non-finite or runaway state and reports
+  forward speed and external strut-axis moment (both held over the step), sampling the
+  runway table at the tire contact from the distance travelled. It stops at the first non-finite or runaway state and reports
   it; it never returns such a state.
 * :class:`Simulator` owns time, state and distance, and advances with given inputs.
   Stepping in one call or in many gives bit-identical trajectories.
@@ -99,36 +99,37 @@ def gear_derivative(t, x, p, out):
     """The gear model as ``f(t, x, p, out)`` for :func:`rk4_step`, t from the step start.
 
     p = (coefficients, speed over the step, distance at the step start, profile distances,
-    profile elevations); the tire contact is at s0 + v t.
+    profile elevations, external strut-axis moment over the step); the tire contact is at
+    s0 + v t.
     """
-    c, v, s0, prof_s, prof_z = p
+    c, v, s0, prof_s, prof_z, m_a = p
     q, slope = sample_profile(prof_s, prof_z, s0 + v * t)
-    model.rhs_into(out, x, v, q, v * slope, c)
+    model.rhs_moment_into(out, x, v, q, v * slope, m_a, c)
 
 
 @kernel
-def gear_rk4_step(x, v, s0, h, c, prof_s, prof_z, work, x_next):
+def gear_rk4_step(x, v, m_a, s0, h, c, prof_s, prof_z, work, x_next):
     """:func:`rk4_step` of :func:`gear_derivative`, with the arguments passed directly.
 
-    The same arithmetic in the same order (a test checks bit equality), 30 % faster because
-    no tuple of arrays is handed to each stage; components below :data:`FLUSH_BELOW` are
-    set to zero.
+    ``m_a`` is the external moment about the strut axis over the step, N m (eq 8). The same
+    arithmetic in the same order (a test checks bit equality), 30 % faster because no tuple
+    of arrays is handed to each stage; components below :data:`FLUSH_BELOW` are set to zero.
     """
     n = x.shape[0]
     k1, k2, k3, k4, stage = work[0], work[1], work[2], work[3], work[4]
     q, slope = sample_profile(prof_s, prof_z, s0)
-    model.rhs_into(k1, x, v, q, v * slope, c)
+    model.rhs_moment_into(k1, x, v, q, v * slope, m_a, c)
     for i in range(n):
         stage[i] = x[i] + 0.5 * h * k1[i]
     q, slope = sample_profile(prof_s, prof_z, s0 + v * (0.5 * h))
-    model.rhs_into(k2, stage, v, q, v * slope, c)
+    model.rhs_moment_into(k2, stage, v, q, v * slope, m_a, c)
     for i in range(n):
         stage[i] = x[i] + 0.5 * h * k2[i]
-    model.rhs_into(k3, stage, v, q, v * slope, c)
+    model.rhs_moment_into(k3, stage, v, q, v * slope, m_a, c)
     for i in range(n):
         stage[i] = x[i] + h * k3[i]
     q, slope = sample_profile(prof_s, prof_z, s0 + v * h)
-    model.rhs_into(k4, stage, v, q, v * slope, c)
+    model.rhs_moment_into(k4, stage, v, q, v * slope, m_a, c)
     for i in range(n):
         xi = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         # flush what is far below any physical meaning to zero, before it turns subnormal
@@ -147,11 +148,11 @@ def _status(x, limit_index, limit_value):
 
 
 @kernel
-def _advance(x, x_new, work, s0, speeds, dt, c, prof_s, prof_z, record_every, limit_index,
-             limit_value, states, outs, dist):
+def _advance(x, x_new, work, s0, speeds, moments, dt, c, prof_s, prof_z, record_every,
+             limit_index, limit_value, states, outs, dist):
     """The stepping loop of :func:`integrate`, allocation-free (a kernel: no refcounting).
 
-    Advances ``x`` (in place) one RK4 step per speed, writing every ``record_every``-th
+    Advances ``x`` (in place) one RK4 step per speed (and moment), writing every ``record_every``-th
     state, outputs and distance into the given arrays; stops at the first non-finite or
     runaway state, leaving ``x`` at the last good one. Returns (status, steps done,
     distance).
@@ -163,7 +164,7 @@ def _advance(x, x_new, work, s0, speeds, dt, c, prof_s, prof_z, record_every, li
     until_record = record_every
     for k in range(speeds.shape[0]):
         v = speeds[k]
-        gear_rk4_step(x, v, s, dt, c, prof_s, prof_z, work, x_new)
+        gear_rk4_step(x, v, moments[k], s, dt, c, prof_s, prof_z, work, x_new)
         status = _status(x_new, limit_index, limit_value)
         if status != 0:
             break
@@ -184,15 +185,16 @@ def _advance(x, x_new, work, s0, speeds, dt, c, prof_s, prof_z, record_every, li
 
 
 @njit
-def _integrate(x0, s0, speeds, dt, c, prof_s, prof_z, record_every, limit_index, limit_value):
+def _integrate(x0, s0, speeds, moments, dt, c, prof_s, prof_z, record_every, limit_index,
+               limit_value):
     n_rec = speeds.shape[0] // record_every
     states = np.empty((n_rec, x0.shape[0]))
     outs = np.empty((n_rec, N_OUTPUTS))
     dist = np.empty(n_rec)
     x = x0.copy()
     status, done, s = _advance(x, np.empty_like(x), np.empty((5, x.shape[0])), s0, speeds,
-                               dt, c, prof_s, prof_z, record_every, limit_index, limit_value,
-                               states, outs, dist)
+                               moments, dt, c, prof_s, prof_z, record_every, limit_index,
+                               limit_value, states, outs, dist)
     n_done_rec = done // record_every
     return x, s, status, done, states[:n_done_rec], outs[:n_done_rec], dist[:n_done_rec]
 
@@ -215,18 +217,32 @@ class Segment:
 
 
 def integrate(x0: np.ndarray, distance_m: float, speeds_m_s: np.ndarray, dt_s: float,
-              coefficients: np.ndarray, profile: RunwayProfile, record_every: int = 1
-              ) -> Segment:
-    """Advance the gear model one RK4 step per entry of ``speeds_m_s`` (held over its step)."""
+              coefficients: np.ndarray, profile: RunwayProfile, record_every: int = 1,
+              moments_nm: Optional[np.ndarray] = None) -> Segment:
+    """Advance the gear model one RK4 step per entry of ``speeds_m_s`` (held over its step).
+
+    ``moments_nm``: the external moment about the strut axis over each step, N m (eq 8);
+    None for none. Checked finite: the model never sees a non-finite input.
+    """
     speeds = np.ascontiguousarray(speeds_m_s, dtype=float)
     if speeds.ndim != 1:
         raise InputError(f'speeds must be 1-D, got shape {speeds.shape}')
     if record_every < 1:
         raise InputError(f'record_every must be at least 1, got {record_every!r}')
+    if moments_nm is None:
+        moments = np.zeros(speeds.shape[0])
+    else:
+        moments = np.ascontiguousarray(moments_nm, dtype=float)
+        if moments.shape != speeds.shape:
+            raise InputError(f'moments must match the speeds, shape {speeds.shape}; got '
+                             f'{moments.shape}')
+        if not np.all(np.isfinite(moments)):
+            bad = moments[~np.isfinite(moments)][0]
+            raise InputError(f'strut-axis moment must be finite, got {bad!r} N m')
     x, s, status, done, states, outs, dist = _integrate(
-        np.ascontiguousarray(x0, dtype=float), float(distance_m), speeds, float(dt_s),
-        coefficients, profile.distance_m, profile.elevation_m, int(record_every),
-        _LIMIT_INDEX, _LIMIT_VALUE)
+        np.ascontiguousarray(x0, dtype=float), float(distance_m), speeds, moments,
+        float(dt_s), coefficients, profile.distance_m, profile.elevation_m,
+        int(record_every), _LIMIT_INDEX, _LIMIT_VALUE)
     return Segment(x, float(s), Status(status), int(done), states, outs, dist)
 
 
@@ -323,15 +339,19 @@ class Simulator:
         speeds = np.full(int(n_steps), check_speed(speed_m_s))
         return self.advance_schedule(speeds, record_every)
 
-    def advance_schedule(self, speeds_m_s: np.ndarray, record_every: int = 0) -> Segment:
-        """Advance one step per entry of ``speeds_m_s`` (forward speed held over each step)."""
+    def advance_schedule(self, speeds_m_s: np.ndarray, record_every: int = 0,
+                         moments_nm: Optional[np.ndarray] = None) -> Segment:
+        """Advance one step per entry of ``speeds_m_s`` (forward speed held over each step).
+
+        ``moments_nm``: external strut-axis moment over each step, N m (None: none).
+        """
         speeds = np.asarray(speeds_m_s, dtype=float)
         if speeds.size and not (np.all(np.isfinite(speeds)) and speeds.min() >= 0.0):
             bad = speeds[~np.isfinite(speeds) | (speeds < 0.0)][0]
             raise InputError(f'forward speed must be finite and non-negative, got {bad!r} m/s')
         every = record_every if record_every > 0 else max(speeds.size, 1)
         seg = integrate(self.state, self.distance_m, speeds, self.dt_s, self._coefficients,
-                        self.profile, every)
+                        self.profile, every, moments_nm)
         self.state = seg.state
         self.distance_m = seg.distance_end_m
         self.steps += seg.steps_done

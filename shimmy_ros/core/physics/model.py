@@ -6,11 +6,14 @@ tire lateral deflection lambda, carried as the slip angle alpha = lambda / sigma
 As a first-order system this is the 9-element state :class:`State`.
 
 Inputs per evaluation: forward speed v (m/s, also the wheel rolling speed), runway
-elevation under the tire q (m) and its time rate q_dot (m/s). The paper's z_g is q.
+elevation under the tire q (m) and its time rate q_dot (m/s), and an external moment about
+the strut (swivel) axis M_a (N m, in the sense of psi: an actuator or a shimmy damper), the
+right-hand side of eq (8). The paper's z_g is q.
 
 Equations, as resolved in ``shared/notes/model.md``:
 
-* torsion, eq (8), with n = e (the caster length);
+* torsion, eq (8), with n = e (the caster length) and the external moment M_a on its
+  right-hand side (zero in the paper);
 * lateral bending, eq (12), with the fourth term's ``(. z)`` read as z_t_dot;
 * tire vertical, eq (14);
 * strut vertical, eq (15), with the spring sign from eq (3): ``+ K_s (z_s - z_t)``;
@@ -226,22 +229,35 @@ def vertical_force(x, q, c):
 
 
 @njit
-def rhs(x, v, q, q_dot, c):
+def rhs(x, v, q, q_dot, c, m_a=0.0):
     """Return dx/dt of the 9-state model at state x, speed v, elevation q and its rate q_dot.
 
     x: state (State order); v: forward speed, m/s; q: runway elevation, m; q_dot: dq/dt, m/s;
-    c: coefficient vector from :func:`pack`.
+    c: coefficient vector from :func:`pack`; m_a: external moment about the strut axis, N m
+    (eq 8's right-hand side, positive in the sense of psi).
     """
     dx = np.empty(9)
-    rhs_into(dx, x, v, q, q_dot, c)
+    rhs_moment_into(dx, x, v, q, q_dot, m_a, c)
     return dx
 
 
 @kernel(inline='always')
 def rhs_into(dx, x, v, q, q_dot, c):
+    """Write dx/dt into ``dx`` without external moment (see :func:`rhs_moment_into`).
+
+    The zero moment folds away when compiled: the same instructions as before it existed.
+    """
+    rhs_moment_into(dx, x, v, q, q_dot, 0.0, c)
+
+
+@kernel(inline='always')
+def rhs_moment_into(dx, x, v, q, q_dot, m_a, c):
     """Write dx/dt into ``dx`` (see :func:`rhs`); reads nothing else, keeps no state.
 
-    The allocation-free form used by the integrator's inner loop.
+    The allocation-free form used by the integrator's inner loop. ``m_a`` is the external
+    moment about the strut axis, N m. It is subtracted last inside eq (8)'s sum, so a zero
+    moment gives the same bits as the paper's equation without it (x - 0.0 == x, for -0.0
+    too).
     """
     psi = x[State.PSI]
     psi_dot = x[State.PSI_DOT]
@@ -269,13 +285,13 @@ def rhs_into(dx, x, v, q, q_dot, c):
     dx[State.Z_T] = z_t_dot
     dx[State.Z_S] = z_s_dot
     # eq (8): I_z psi'' + C_psi psi' + K_psi psi + (I_pt/B)(v/R) z_t' + (v/R) I_pw delta'
-    #         + F_R (R tau + e) - F_v A tau = 0, K_psi psi through the freeplay
+    #         + F_R (R tau + e) - F_v A tau = M_a, K_psi psi through the freeplay
     spring = torsional_spring_moment(psi, c)
     if c[Coef.FRICTION] > 0.0:                    # beyond the paper: + M_f tanh(psi'/w_r)
         spring += tire.friction_moment(psi_dot, c[Coef.FRICTION], c[Coef.FRICTION_W])
     dx[State.PSI_DOT] = -(c[Coef.C_PSI] * psi_dot + spring + gyro_vert
                           + gyro_swivel + f_r * (c[Coef.R] * tau + c[Coef.E])
-                          - f_v * a_tau) / c[Coef.I_Z]
+                          - f_v * a_tau - m_a) / c[Coef.I_Z]
     # eq (12): I_x delta'' + C_delta delta' + K_delta delta - (I_pt/B)(v/R) z_t'
     #          - (v/R) I_pw psi' - F_v e_eff sin(theta) + l_g F_R cos(theta) cos(tau) = 0
     dx[State.DELTA_DOT] = -(c[Coef.C_DELTA] * delta_dot + c[Coef.K_DELTA] * delta - gyro_vert
@@ -313,6 +329,30 @@ def outputs_into(y, x, q, c):
     # the moment the tire forces put on the gear about the strut axis (sign of psi): eq (8)
     y[Output.STRUT_MOMENT] = f_v * c[Coef.A_LAT] * tau - f_r * (c[Coef.R] * tau + c[Coef.E])
     y[Output.SLIP_ANGLE] = x[State.ALPHA]
+
+
+@njit(inline='always')
+def axle_lateral_acceleration(dx, c):
+    """Lateral acceleration of the axle, m/s^2 (y left, REP-103), from dx/dt of :func:`rhs`.
+
+    Small-angle kinematics of the wheel centre: it sits the gear length l_g below the
+    lateral-bending pivot and the caster length e behind the strut axis, so its lateral
+    displacement is l_g delta - e psi and its acceleration l_g delta'' - e psi''. What an
+    accelerometer on the axle measures along y, gravity excluded (a rig zeroes the channel
+    on the static gear).
+    """
+    return c[Coef.L_G] * dx[State.DELTA_DOT] - c[Coef.E] * dx[State.PSI_DOT]
+
+
+def moment_input_vector(c: np.ndarray) -> np.ndarray:
+    """B = d(rhs)/d(M_a): how the external strut-axis moment enters, 1/(kg m^2) in psi''.
+
+    With :func:`jacobian` it makes the linear model x' = A x + B M_a about straight rolling
+    (eq 8: M_a / I_z in the psi_dot row, nothing else).
+    """
+    b = np.zeros(N_STATES)
+    b[State.PSI_DOT] = 1.0 / c[Coef.I_Z]
+    return b
 
 
 @njit

@@ -152,7 +152,8 @@ class GearSession:
         """Compile (or load from the cache) the period step now, not at the first period."""
         sim = self.sim
         stepper.advance_period(
-            self._x.copy(), sim.distance_m, np.zeros(0), sim.dt_s, sim._coefficients,
+            self._x.copy(), sim.distance_m, np.zeros(0), np.zeros(0), sim.dt_s,
+            sim._coefficients,
             sim.profile.distance_m, sim.profile.elevation_m, _LIMIT_INDEX, _LIMIT_VALUE,
             self._radius_m, self._sigma_m, self._work, self._x_next, np.zeros_like(self._rates),
             np.zeros_like(self._outputs), np.zeros_like(self._values))
@@ -167,6 +168,7 @@ class GearSession:
         self._outputs = np.array(self.sim.last_outputs, dtype=float)
         self._values = np.zeros(stepper.N_VALUES)
         self._speeds = np.zeros(self.steps_per_period)
+        self._moments = np.zeros(self.steps_per_period)
         self._radius_m = float(self.sim.params.wheel_radius_m)
         self._sigma_m = float(self.sim.params.relaxation_length_m)
 
@@ -313,7 +315,7 @@ class GearSession:
             x[:] = sim.state
             sim.state = x
         status, done, distance = stepper.advance_period(
-            x, sim.distance_m, self._speeds, sim.dt_s, sim._coefficients,
+            x, sim.distance_m, self._speeds, self._moments, sim.dt_s, sim._coefficients,
             sim.profile.distance_m, sim.profile.elevation_m, _LIMIT_INDEX, _LIMIT_VALUE,
             self._radius_m, self._sigma_m, self._work, self._x_next, self._rates,
             self._outputs, self._values)

@@ -15,42 +15,52 @@ from shimmy_ros.core.physics.integrate import _status, gear_rk4_step, sample_pro
 from shimmy_ros.core.physics.model import N_OUTPUTS, Output, State
 
 #: Layout of the values array: gear_states positions, velocities, then tire_wrench force
-#: (x, y, z) and torque (x, y, z) (see messages.joint_values and messages.tire_wrench).
+#: (x, y, z) and torque (x, y, z) (see messages.joint_values and messages.tire_wrench), then
+#: what the rig's actuator and sensors see at the end of the period: the external moment
+#: applied over its last step (N m), and the lateral acceleration of the axle (m/s^2,
+#: :func:`~shimmy_ros.core.physics.model.axle_lateral_acceleration`, with the runway input
+#: and that moment).
 POSITION = slice(0, 6)
 VELOCITY = slice(6, 12)
 FORCE = slice(12, 15)
 TORQUE = slice(15, 18)
-N_VALUES = 18
+APPLIED_MOMENT = 18
+AXLE_ACCELERATION = 19
+N_VALUES = 20
 
 
 @numba.njit(cache=True)
-def advance_period(x, s0, speeds, dt, c, prof_s, prof_z, limit_index, limit_value,
+def advance_period(x, s0, speeds, moments, dt, c, prof_s, prof_z, limit_index, limit_value,
                    wheel_radius_m, relaxation_length_m, work, x_new, rates, outputs, values):
     """Advance state ``x`` (in place) one step per entry of ``speeds``, from distance s0.
 
+    ``moments``: the external strut-axis moment over each step, N m (as many as speeds).
     Returns (status, steps done, distance): status 0 with every step done, else the
     divergence status of integrate (``x`` then holds the last good state, and nothing else
-    is written). On success ``rates`` holds dx/dt at the end state with the runway input
-    left out (eq 18's alpha rate, as the node publishes it), ``outputs`` the model outputs
-    at the end state and contact point, ``values`` the message values (see N_VALUES).
+    is written). On success ``rates`` holds dx/dt at the end state (with the runway input
+    and the last step's moment; its alpha rate, eq 18, depends on neither), ``outputs``
+    the model outputs at the end state and contact point, ``values`` the message values
+    (see N_VALUES).
     """
     n = x.shape[0]
     s = s0
     v = 0.0
+    m_a = 0.0
     for k in range(speeds.shape[0]):
         v = speeds[k]
-        gear_rk4_step(x, v, s, dt, c, prof_s, prof_z, work, x_new)
+        m_a = moments[k]
+        gear_rk4_step(x, v, m_a, s, dt, c, prof_s, prof_z, work, x_new)
         status = _status(x_new, limit_index, limit_value)
         if status != 0:
             return status, k, s
         for i in range(n):
             x[i] = x_new[i]
         s = s + v * dt
-    q, _ = sample_profile(prof_s, prof_z, s)
+    q, slope = sample_profile(prof_s, prof_z, s)
     y = model.outputs(x, q, c)
     for i in range(N_OUTPUTS):
         outputs[i] = y[i]
-    model.rhs_into(rates, x, v, 0.0, 0.0, c)
+    model.rhs_moment_into(rates, x, v, q, v * slope, m_a, c)
     values[0] = x[State.PSI]
     values[1] = x[State.DELTA]
     values[2] = x[State.Z_T]
@@ -69,4 +79,6 @@ def advance_period(x, s0, speeds, dt, c, prof_s, prof_z, limit_index, limit_valu
     values[15] = 0.0
     values[16] = 0.0
     values[17] = y[Output.STRUT_MOMENT]
+    values[APPLIED_MOMENT] = m_a
+    values[AXLE_ACCELERATION] = model.axle_lateral_acceleration(rates, c)
     return 0, speeds.shape[0], s
