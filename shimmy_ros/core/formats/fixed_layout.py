@@ -1,9 +1,10 @@
 """Exact CDR of the fixed-layout messages of a gear run, vectorised and single-message.
 
-Three message types of a run always encode to the same number of bytes, with every byte
-except the numbers constant: ``sensor_msgs/JointState`` with the six joints of
-:data:`~shimmy_ros.core.formats.messages.JOINT_NAMES` and a given frame (no efforts),
-``geometry_msgs/WrenchStamped`` with a given frame, and ``rosgraph_msgs/Clock``. A
+The message types of a run's periods always encode to the same number of bytes, with every
+byte except the numbers constant: ``sensor_msgs/JointState`` with given joints (the six of
+:data:`~shimmy_ros.core.formats.messages.JOINT_NAMES`, or the encoder's one) and a given
+frame (no efforts), ``geometry_msgs/WrenchStamped`` and ``sensor_msgs/Imu`` with a given
+frame, and ``rosgraph_msgs/Clock``. A
 :class:`Layout` holds such a type's template (the encoding of a message with zero numbers,
 made by the scalar codec of :mod:`~shimmy_ros.core.formats.cdr`), the byte offset of every
 number in it, and a numpy structured dtype over one message. With it:
@@ -247,6 +248,54 @@ def wrench_layout(frame_id: str = msgs.CONTACT_FRAME) -> Layout:
     layout = Layout(msgs.WRENCH_STAMPED, template, fields)
     layout.check(codec, message(5, 6, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0]), sec=5, nanosec=6,
                  force=[1.0, 2.0, 3.0], torque=[4.0, 5.0, 6.0])
+    return layout
+
+
+#: The numbers of sensor_msgs/Imu after its header, in order: (field, count).
+IMU_FIELDS = (('orientation', 4), ('orientation_covariance', 9), ('angular_velocity', 3),
+              ('angular_velocity_covariance', 9), ('linear_acceleration', 3),
+              ('linear_acceleration_covariance', 9))
+#: float64 numbers of an Imu message.
+IMU_NUMBERS = sum(count for _, count in IMU_FIELDS)
+
+
+def _imu_message(frame_id: str, sec: int, nanosec: int, numbers: Sequence[float]) -> dict:
+    """A decoded-form Imu from its numbers in IMU_FIELDS order."""
+    values = {}
+    k = 0
+    for name, count in IMU_FIELDS:
+        values[name] = list(numbers[k:k + count])
+        k += count
+    return {'header': {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame_id},
+            'orientation': dict(zip('xyzw', values['orientation'])),
+            'orientation_covariance': values['orientation_covariance'],
+            'angular_velocity': dict(zip('xyz', values['angular_velocity'])),
+            'angular_velocity_covariance': values['angular_velocity_covariance'],
+            'linear_acceleration': dict(zip('xyz', values['linear_acceleration'])),
+            'linear_acceleration_covariance': values['linear_acceleration_covariance']}
+
+
+@functools.lru_cache(maxsize=16)
+def imu_layout(frame_id: str = msgs.IMU_FRAME) -> Layout:
+    """sensor_msgs/Imu: stamp, ``frame_id``, then 37 float64 (see IMU_FIELDS)."""
+    pos = _align(_string(8, frame_id), 8)
+    fields = {'sec': (_HEADER, '<i4', ()), 'nanosec': (_HEADER + 4, '<u4', ())}
+    for name, count in IMU_FIELDS:
+        fields[name] = (_HEADER + pos, '<f8', (count,))
+        pos += 8 * count
+    codec = _library().codec(msgs.IMU)
+    template = codec.encode(_imu_message(frame_id, 0, 0, [0.0] * IMU_NUMBERS))
+    if len(template) != _HEADER + pos:
+        raise DefinitionError(f'{msgs.IMU}: expected {_HEADER + pos} bytes, the codec gives '
+                              f'{len(template)}')
+    layout = Layout(msgs.IMU, template, fields)
+    probe = [0.5 + k for k in range(IMU_NUMBERS)]
+    columns = {}
+    k = 0
+    for name, count in IMU_FIELDS:
+        columns[name] = probe[k:k + count]
+        k += count
+    layout.check(codec, _imu_message(frame_id, 11, 12, probe), sec=11, nanosec=12, **columns)
     return layout
 
 

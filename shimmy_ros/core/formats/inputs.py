@@ -1,8 +1,8 @@
 """The node's inputs from their CDR bytes: sizes checked before anything is decoded.
 
 :func:`speed_from_cdr` reads a ``geometry_msgs/TwistStamped`` forward speed and
-:func:`profile_from_cdr` a ``nav_msgs/Path`` runway profile straight from the received
-bytes. Each first checks what the serialized length allows (a velocity message is a few
+:func:`profile_from_cdr` a ``nav_msgs/Path`` runway profile and :func:`command_from_cdr`
+an actuator command (``geometry_msgs/WrenchStamped``) straight from the received bytes. Each first checks what the serialized length allows (a velocity message is a few
 dozen bytes; a path's pose count, read from its length field, must be within the limit and
 match the byte length) and only then decodes, so an oversized or malformed message costs
 microseconds and no allocation. Fixed-layout messages (every pose with a frame id of the same
@@ -13,10 +13,11 @@ node and by a replay alike).
 """
 
 import struct
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 
+from shimmy_ros.core.control.actuator import check_command
 from shimmy_ros.core.errors import InputError, ProfileError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import CdrError, MessageLibrary
@@ -165,3 +166,78 @@ def _fixed_poses(data: bytes, first: int, count: int):
     s[1:] = column(q1, '<f8')
     z[1:] = column(q1 + 16, '<f8')
     return s, z
+
+
+#: Largest actuator command accepted, bytes (a WrenchStamped with a 1 KB frame id).
+MAX_COMMAND_BYTES = 1100
+_STAMP = struct.Struct('<iI')
+
+
+def command_from_cdr(data: bytes, max_command_nm: float) -> Tuple[int, float]:
+    """(header.stamp in ns, torque.z in N m) of a serialized WrenchStamped, validated.
+
+    Only torque.z (the moment about the strut axis) is used; the frame id is not checked
+    (any frame whose z is the strut axis). Raises InputError with a ``kind``: malformed,
+    oversized, non-finite or beyond ``max_command_nm``.
+    """
+    if len(data) > MAX_COMMAND_BYTES:
+        raise InputError(f'actuator command of {len(data)} bytes is larger than the '
+                         f'{MAX_COMMAND_BYTES}-byte limit', 'command_oversized')
+    _check_encapsulation(data, 'actuator command', 'command_malformed')
+    end, n = _string_at(data, 8, 'actuator command header.frame_id', 'command_malformed')
+    _text(data, 8, n, 'actuator command header.frame_id', 'command_malformed')
+    pos = end + (-end) % 8
+    if not _trailing_ok(data, pos + 48):
+        raise InputError(f'actuator command: {len(data)} bytes are not a WrenchStamped',
+                         'command_malformed')
+    sec, nanosec = _STAMP.unpack_from(data, _HEADER)
+    (torque,) = _F64.unpack_from(data, _HEADER + pos + 40)
+    return sec * 1_000_000_000 + nanosec, check_command(torque, max_command_nm)
+
+
+#: Largest sensor message accepted by a controller, bytes (an Imu or a JointState of a few
+#: joints with 1 KB of names).
+MAX_SENSOR_BYTES = 4096
+
+
+def yaw_rate_from_imu_cdr(data: bytes) -> Tuple[int, float]:
+    """(header.stamp in ns, angular_velocity.z in rad/s) of a serialized sensor_msgs/Imu.
+
+    Raises InputError with a ``kind``: malformed or oversized (a non-finite rate is the
+    controller's to judge).
+    """
+    if len(data) > MAX_SENSOR_BYTES:
+        raise InputError(f'IMU message of {len(data)} bytes is larger than the '
+                         f'{MAX_SENSOR_BYTES}-byte limit', 'measurement_oversized')
+    _check_encapsulation(data, 'IMU message', 'measurement_malformed')
+    end, n = _string_at(data, 8, 'IMU header.frame_id', 'measurement_malformed')
+    pos = end + (-end) % 8
+    if not _trailing_ok(data, pos + 37 * 8):
+        raise InputError(f'IMU message: {len(data)} bytes are not a sensor_msgs/Imu',
+                         'measurement_malformed')
+    sec, nanosec = _STAMP.unpack_from(data, _HEADER)
+    (rate,) = _F64.unpack_from(data, _HEADER + pos + (4 + 9 + 2) * 8)
+    return sec * 1_000_000_000 + nanosec, rate
+
+
+def joint_velocity_from_cdr(data: bytes, joint: str) -> Tuple[int, float]:
+    """(header.stamp in ns, velocity of ``joint``) of a serialized sensor_msgs/JointState.
+
+    Decoded with the general codec (a JointState's layout depends on its names). Raises
+    InputError with a ``kind`` when it is malformed, oversized or has no such velocity.
+    """
+    if len(data) > MAX_SENSOR_BYTES:
+        raise InputError(f'JointState of {len(data)} bytes is larger than the '
+                         f'{MAX_SENSOR_BYTES}-byte limit', 'measurement_oversized')
+    try:
+        message = _codec(msgs.JOINT_STATE).decode(data)
+    except CdrError as exc:
+        raise InputError(f'JointState: {exc}', 'measurement_malformed') from None
+    names = message['name']
+    if joint not in names:
+        raise InputError(f'JointState has no joint {joint!r} (joints: '
+                         f'{", ".join(names)[:100]})', 'measurement_no_joint')
+    i = names.index(joint)
+    if i >= len(message['velocity']):
+        raise InputError(f'JointState has no velocity for {joint!r}', 'measurement_no_joint')
+    return msgs.stamp_to_ns(message['header']['stamp']), float(message['velocity'][i])

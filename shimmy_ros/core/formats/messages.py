@@ -10,6 +10,12 @@ the left for a positive slip angle), force.z = F_v (eq 11, the dynamic vertical 
 the static one, positive when the ground pushes up), torque.z = the moment of the tire
 forces about the strut axis (F_v A tau - F_R (R tau + e), positive counter-clockwise seen
 from above, the sense of psi).
+
+The rig's interface (issue 10; off unless enabled by parameter): ``actuator/command`` takes a
+moment about the strut axis in torque.z of a WrenchStamped (frame ``nose_gear_strut``: z
+along the strut axis, up; positive in the sense of psi); ``actuator/applied`` says what the
+actuator applied; ``sensors/imu`` and ``sensors/yaw_encoder`` are what a rig measures (see
+:mod:`~shimmy_ros.core.control.sensors`).
 """
 
 import dataclasses
@@ -30,12 +36,17 @@ PATH = 'nav_msgs/msg/Path'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 STRING = 'std_msgs/msg/String'
+IMU = 'sensor_msgs/msg/Imu'
 
 #: Joint names of ``gear_states``: the five generalised coordinates, then the wheel spin.
 JOINT_NAMES = ('psi', 'delta', 'z_t', 'z_s', 'lambda', 'wheel')
 CONTACT_FRAME = 'nose_gear_contact'
 GEAR_FRAME = 'nose_gear'
 RUNWAY_FRAME = 'runway'
+#: The frame of actuator commands and of the applied moment: on the strut axis, z along it.
+STRUT_FRAME = 'nose_gear_strut'
+#: Default frame of the rig's IMU (on the axle; x forward, y left, z along the strut).
+IMU_FRAME = 'nose_gear_imu'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,7 +103,22 @@ TOPICS = {
                          'about 1 Hz: timing, inputs, rejections, stability verdict'),
     'events': Topic('~/events', STRING, Qos('reliable', 'volatile', 100), 'out',
                     'JSON: resets, disturbances, parameter changes (what a replay needs)'),
+    'actuator_command': Topic('actuator/command', WRENCH_STAMPED, STREAM, 'in',
+                              'torque.z = moment about the strut axis to apply, N m; '
+                              'header.stamp = the sample it answers (actuator.enabled)'),
+    'actuator_applied': Topic('actuator/applied', WRENCH_STAMPED, STREAM, 'out',
+                              'torque.z = moment the actuator applied over the last step, N m '
+                              '(actuator.enabled)'),
+    'imu': Topic('sensors/imu', IMU, STREAM, 'out',
+                 'yaw-rate gyro (angular_velocity.z, rad/s) and lateral acceleration at the '
+                 'axle (linear_acceleration.y, m/s^2) with noise (sensors.imu.enabled)'),
+    'yaw_encoder': Topic('sensors/yaw_encoder', JOINT_STATE, STREAM, 'out',
+                         'psi quantised to the encoder resolution (rad) and its rate by '
+                         'difference (sensors.encoder.enabled)'),
 }
+
+#: Topic keys of the rig's outputs (issue 10), in a run's order.
+HIL_OUTPUT_KEYS = ('actuator_applied', 'imu', 'yaw_encoder')
 
 
 def stamp(time_ns: int) -> Dict[str, int]:

@@ -34,11 +34,11 @@ from shimmy_ros.core.errors import brief, RunFileError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
-from shimmy_ros.core.formats.inputs import profile_from_cdr, speed_from_cdr
+from shimmy_ros.core.formats.inputs import command_from_cdr, profile_from_cdr, speed_from_cdr
 from shimmy_ros.core.formats.mcap_io import RunFile, RunWriter
 from shimmy_ros.core.physics import model, runway
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.physics.integrate import Status
+from shimmy_ros.core.physics.integrate import sample_profile, Status
 from shimmy_ros.core.physics.model import N_STATES, State
 from shimmy_ros.core.physics.parameters import apply_overrides, from_recorded, GearParameters
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
@@ -48,8 +48,11 @@ from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 OFFLINE_TOPICS = {'gear_states': '/gear_states', 'tire_wrench': '/tire_wrench',
                   'clock': '/clock', 'velocity': '/velocity',
                   'runway_profile': '/runway_profile', 'events': '/gear_sim/events'}
-INPUT_KEYS = ('velocity', 'runway_profile', 'events')
-OUTPUT_KEYS = ('gear_states', 'tire_wrench', 'clock')
+#: Topic names of the rig's interface in an offline run (those the run enables).
+RIG_TOPICS = {'actuator_command': '/actuator/command', 'actuator_applied': '/actuator/applied',
+              'imu': '/sensors/imu', 'yaw_encoder': '/sensors/yaw_encoder'}
+INPUT_KEYS = ('velocity', 'runway_profile', 'events', 'actuator_command')
+OUTPUT_KEYS = ('gear_states', 'tire_wrench', 'clock') + msgs.HIL_OUTPUT_KEYS
 #: Periods integrated and encoded in one block (bounded memory, few Python calls).
 SEGMENT_PERIODS = 8192
 #: Profile kinds rebuilt from the run settings alone; any other carries its points.
@@ -104,12 +107,27 @@ class Progress:
             print(file=sys.stderr)
 
 
+def offline_topics(session: GearSession) -> Dict[str, str]:
+    """The topics of an offline run of this session (the rig's when it has one)."""
+    topics = dict(OFFLINE_TOPICS)
+    if session.rig is not None:
+        if session.actuator is not None:
+            topics['actuator_command'] = RIG_TOPICS['actuator_command']
+        for key in session.rig.keys():
+            topics[key] = RIG_TOPICS[key]
+    return topics
+
+
 @njit
-def _period_rates(states, speeds, c):
-    """dx/dt at each recorded state with its period's last speed (as run_period does)."""
+def _period_rates(states, speeds, moments, distances, c, prof_s, prof_z, accel):
+    """dx/dt at each recorded state with its period's last speed and moment, and the
+    axle's lateral acceleration into ``accel`` (as the period step computes them)."""
     out = np.empty_like(states)
     for i in range(states.shape[0]):
-        model.rhs_into(out[i], states[i], speeds[i], 0.0, 0.0, c)
+        q, slope = sample_profile(prof_s, prof_z, distances[i])
+        model.rhs_moment_into(out[i], states[i], speeds[i], q, speeds[i] * slope,
+                              moments[i], c)
+        accel[i] = model.axle_lateral_acceleration(out[i], c)
     return out
 
 
@@ -152,6 +170,8 @@ class RunEngine:
             if item.key == 'velocity':
                 s.set_external_speed(speed_from_cdr(item.data,
                                                     self.node['max_input_speed_m_s']))
+            elif item.key == 'actuator_command':
+                s.command(command_from_cdr(item.data, self.node['actuator.max_command_nm'])[1])
             elif item.key == 'runway_profile':
                 s.set_profile(profile_from_cdr(item.data, self.node['runway.max_points']))
             else:
@@ -246,11 +266,24 @@ class RunEngine:
             starts = (steps0 + n * np.arange(m, dtype=np.int64)) * sim.dt_s
             t = (starts[:, None] + sim.dt_s * np.arange(n)[None, :]).reshape(-1)
             speeds = s.schedule.speeds_at(t)
-        seg = sim.advance_schedule(speeds, record_every=n)
+        actuator = s.actuator
+        moments = np.zeros(m * n)
+        if actuator is not None:
+            before = actuator.snapshot()
+            actuator.fill(steps0, moments)
+        seg = sim.advance_schedule(speeds, record_every=n, moments_nm=moments)
         k = seg.states.shape[0]                   # periods completed
+        if actuator is not None and k < m:
+            # diverged in period k + 1: the node's actuator ran only up to its end
+            actuator.restore(before)
+            actuator.fill(steps0, np.zeros(min(m, k + 1) * n))
         if k:
             last_speeds = speeds.reshape(m, n)[:k, -1]
-            rates = _period_rates(seg.states, last_speeds, sim._coefficients)
+            last_moments = moments.reshape(m, n)[:k, -1]
+            accel = np.empty(k)
+            rates = _period_rates(seg.states, last_speeds, last_moments, seg.distance_m,
+                                  sim._coefficients, sim.profile.distance_m,
+                                  sim.profile.elevation_m, accel)
             stamps = self._stamps(steps0 + n * np.arange(1, k + 1, dtype=np.int64))
             params = s.params
             position, velocity = fl.joint_columns(seg.states, rates, last_speeds,
@@ -265,6 +298,12 @@ class RunEngine:
                 ids.append(self._ids['clock'])
                 rows.append(self._clocks.encode_many(stamp_ns=stamps))
             self.writer.write_groups(ids, stamps, rows)
+            if s.rig is not None:
+                periods = steps0 // n + np.arange(1, k + 1, dtype=np.int64)
+                for key, i, data in s.rig.messages(periods, stamps, seg.states[:, State.PSI],
+                                                   seg.states[:, State.PSI_DOT], accel,
+                                                   last_moments):
+                    self.write(key, int(stamps[i]), data)
             s._peaks.extend(np.abs(seg.states[-s._peaks.maxlen:, State.PSI]).tolist())
             tail = slice(max(0, k - s._psi.maxlen), k)
             s._psi.extend(zip(((steps0 + n * np.arange(1, k + 1)[tail]) * sim.dt_s).tolist(),
@@ -296,6 +335,8 @@ class RunEngine:
             if sample is not None:
                 for key, message in msgs.sample_messages(stamp, sample, s.params):
                     self.write(key, stamp, self._codec[key].encode(message))
+                for key, data in s.rig_messages(stamp):
+                    self.write(key, stamp, data)
                 published += 1
             if self._clock:
                 self.write('clock', stamp, self._codec['clock'].encode(msgs.clock(stamp)))
@@ -551,6 +592,7 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
     session = GearSession(params, SpeedSchedule.from_settings(node), profile, dt, steps,
                           initial_disturbance_rad=0.0)
     try:
+        session.configure_rig(node)
         session.restore(start)
     except ShimmyError as exc:
         raise RunFileError(f'{where} start: {exc}') from None

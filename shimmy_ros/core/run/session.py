@@ -11,7 +11,7 @@ period, so their trajectories are the same for the same inputs.
 import collections
 import dataclasses
 import math
-from typing import Any, Deque, Dict, Optional, Tuple
+from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -23,6 +23,7 @@ from shimmy_ros.core.physics.model import State
 from shimmy_ros.core.physics.parameters import convert_value, from_mapping, GearParameters
 from shimmy_ros.core.physics.runway import flat, RunwayProfile
 from shimmy_ros.core.run import stepper
+from shimmy_ros.core.run.rig import Rig
 from shimmy_ros.core.run.settings import choices_of
 
 
@@ -143,6 +144,7 @@ class GearSession:
             (None, None)
         self._verdict_cache = (None, None)
         self._critical = None
+        self.rig: Optional[Rig] = None
         self._allocate()
         if initial_disturbance_rad:
             self.sim.disturb(initial_disturbance_rad)
@@ -226,11 +228,32 @@ class GearSession:
         """Replace the runway profile; the distance travelled is kept."""
         self.sim.set_profile(profile)
 
+    def configure_rig(self, settings: Dict[str, Any]) -> Optional[Rig]:
+        """Set up the actuator and sensors the run settings enable (before the first period)."""
+        self.rig = Rig.from_settings(settings, self.sim.dt_s, self.period_s)
+        return self.rig
+
+    @property
+    def actuator(self):
+        """The rig's actuator, or None."""
+        return None if self.rig is None else self.rig.actuator
+
     # inputs ------------------------------------------------------------------------------
 
     def reject(self, error: ShimmyError) -> None:
         """Count a rejected input by its kind."""
         self.rejections[error.kind or type(error).__name__] += 1
+
+    def command(self, torque_nm: float) -> float:
+        """Take an actuator command (N m), in effect from the next period; returns it.
+
+        Raises InputError with a kind (counted by the caller) for a bad value, or when the
+        run has no actuator.
+        """
+        if self.actuator is None:
+            raise InputError('actuator command while actuator.enabled is false',
+                             'command_no_actuator')
+        return self.actuator.command(torque_nm, self.sim.steps)
 
     def set_external_speed(self, speed_m_s: float) -> None:
         """Use an external forward speed from now on (held until the next one)."""
@@ -265,10 +288,13 @@ class GearSession:
 
     def snapshot(self) -> dict:
         """What a replay needs to continue from here (JSON-ready)."""
-        return {'steps': self.sim.steps, 'sim_time_s': self.sim.time_s,
+        snap = {'steps': self.sim.steps, 'sim_time_s': self.sim.time_s,
                 'distance_m': self.sim.distance_m, 'state': [float(x) for x in self.sim.state],
                 'status': self.sim.status.name, 'external_speed_m_s': self.external_speed_m_s,
                 'schedule': dataclasses.asdict(self.schedule)}
+        if self.rig is not None:
+            snap['rig'] = self.rig.snapshot()
+        return snap
 
     def restore(self, snapshot: dict) -> None:
         """Continue from a :meth:`snapshot` (the initial disturbance is in its state)."""
@@ -277,6 +303,8 @@ class GearSession:
         self.sim.status = Status[snapshot['status']]
         self.external_speed_m_s = snapshot['external_speed_m_s']
         self.schedule = SpeedSchedule(**snapshot['schedule'])
+        if self.rig is not None and 'rig' in snapshot:
+            self.rig.restore(snapshot['rig'])
 
     # stepping ----------------------------------------------------------------------------
 
@@ -310,6 +338,8 @@ class GearSession:
             self._speeds.fill(self.schedule.constant_m_s)
         else:
             self._speeds[:] = self.schedule.speeds(sim.time_s, sim.dt_s, n)
+        if self.rig is not None and self.rig.actuator is not None:
+            self.rig.actuator.fill(sim.steps, self._moments)
         x = self._x
         if sim.state is not x:                  # reset, disturbed or restored: take it over
             x[:] = sim.state
@@ -331,6 +361,22 @@ class GearSession:
         self._peaks.append(abs(float(x[State.PSI])))
         self._psi.append((sim.time_s, float(x[State.PSI])))
         return self._values
+
+    def rig_messages(self, stamp_ns: int) -> List[Tuple[str, bytes]]:
+        """The rig's messages due at the end of the period just run (stamped ``stamp_ns``).
+
+        (topic key, encoded bytes): ``actuator_applied``, then the sensor messages due.
+        Call it once after each :meth:`step_period` that returned values.
+        """
+        if self.rig is None:
+            return []
+        v = self._values
+        period = np.array([self.sim.steps // self.steps_per_period], dtype=np.int64)
+        items = self.rig.messages(period, np.array([stamp_ns], dtype=np.int64),
+                                  v[stepper.POSITION][:1], v[stepper.VELOCITY][:1],
+                                  v[stepper.AXLE_ACCELERATION:stepper.AXLE_ACCELERATION + 1],
+                                  v[stepper.APPLIED_MOMENT:stepper.APPLIED_MOMENT + 1])
+        return [(key, data) for key, _, data in items]
 
     # monitoring --------------------------------------------------------------------------
 

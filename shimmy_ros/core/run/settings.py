@@ -5,6 +5,7 @@ use the same names and defaults, so every run file's metadata has one shape.
 """
 
 import dataclasses
+import math
 from typing import Any, Dict, Optional, Tuple
 
 
@@ -77,6 +78,54 @@ NODE_PARAMS = [
     NodeParam('record_dir', 'shimmy_runs', 'directory for run files (created if missing)'),
     NodeParam('record_flush_interval_s', 1.0, 'close a chunk and sync the file at least this '
               'often, s: the most a crash can lose', limits=(0.05, 60.0)),
+    # the rig's interface (issue 10): an actuator on the strut axis, and sensors
+    NodeParam('actuator.enabled', False, 'take moment commands about the strut axis on '
+              'actuator/command (eq 8: M_a), publish actuator/applied'),
+    NodeParam('actuator.max_torque_nm', 50.0, 'saturation of the applied moment, N m',
+              limits=(1e-6, 1e6)),
+    NodeParam('actuator.max_rate_nm_s', 1e5, 'slew-rate limit of the applied moment, N m/s',
+              limits=(1e-6, 1e12)),
+    NodeParam('actuator.timeout_s', 0.05, 'a command older than this (simulated time since it '
+              'took effect) drops to zero moment, s', limits=(1e-4, 3600.0)),
+    NodeParam('actuator.delay_steps', 0, 'transport delay of a command, whole model steps '
+              '(it takes effect this many steps after the next period starts)',
+              limits=(0, 10_000)),
+    NodeParam('actuator.max_command_nm', 1e4, 'commands beyond this magnitude are rejected '
+              '(commands between max_torque_nm and it are saturated), N m',
+              limits=(1e-6, 1e9)),
+    NodeParam('actuator.lockstep', False, 'as fast as possible: after each period that '
+              'publishes the sample named by actuator.lockstep_sample, wait for the command '
+              'answering it (stamped with its stamp): a deterministic co-simulation'),
+    NodeParam('actuator.lockstep_sample', 'imu', 'the published message whose stamp a '
+              'command answers in lockstep', choices=('imu', 'yaw_encoder', 'gear_states')),
+    NodeParam('actuator.lockstep_timeout_s', 1.0, 'lockstep: wait at most this long (wall '
+              'time) for a command, then go on without it (counted, logged, an event), s',
+              limits=(0.001, 3600.0)),
+    NodeParam('sensors.seed', 0, 'seed of the sensor noise (same seed: same noise, in every '
+              'time mode)', limits=(0, 2 ** 31 - 1)),
+    NodeParam('sensors.imu.enabled', False, 'publish sensors/imu: yaw-rate gyro and lateral '
+              'acceleration at the axle'),
+    NodeParam('sensors.imu.rate_hz', 200.0, 'IMU sample rate, Hz (must divide '
+              'publish_rate_hz)', limits=(0.001, 1000.0)),
+    NodeParam('sensors.imu.latency_s', 0.0, 'IMU latency from sample to message, s (whole '
+              'publish periods)', limits=(0.0, 10.0)),
+    NodeParam('sensors.imu.frame_id', 'nose_gear_imu', 'frame of the IMU messages (on the '
+              'axle; x forward, y left, z along the strut axis)'),
+    NodeParam('sensors.imu.gyro_noise_density_rad_s_sqrt_hz', 1e-4, 'gyro white-noise '
+              'density, rad/s/sqrt(Hz)', limits=(0.0, 10.0)),
+    NodeParam('sensors.imu.gyro_bias_rad_s', 0.0, 'gyro bias, rad/s', limits=(-10.0, 10.0)),
+    NodeParam('sensors.imu.accel_noise_density_m_s2_sqrt_hz', 1e-3, 'accelerometer '
+              'white-noise density, m/s^2/sqrt(Hz)', limits=(0.0, 100.0)),
+    NodeParam('sensors.imu.accel_bias_m_s2', 0.0, 'accelerometer bias, m/s^2',
+              limits=(-100.0, 100.0)),
+    NodeParam('sensors.encoder.enabled', False, 'publish sensors/yaw_encoder: psi quantised '
+              'to the encoder resolution'),
+    NodeParam('sensors.encoder.rate_hz', 200.0, 'encoder sample rate, Hz (must divide '
+              'publish_rate_hz)', limits=(0.001, 1000.0)),
+    NodeParam('sensors.encoder.latency_s', 0.0, 'encoder latency from sample to message, s '
+              '(whole publish periods)', limits=(0.0, 10.0)),
+    NodeParam('sensors.encoder.resolution_rad', 2.0 * math.pi / 16384, 'one encoder count, '
+              'rad (default: 14 bits a turn)', limits=(1e-9, 0.1)),
 ]
 
 

@@ -1,0 +1,1 @@
+"""The rig around the gear: actuator, sensors and a shimmy damper (no ROS)."""
