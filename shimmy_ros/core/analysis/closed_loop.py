@@ -177,8 +177,10 @@ def pipeline_delay_s(period_s: float, sample_every_periods: int = 1,
 
 
 def settings_delay_s(settings: dict, sensor: str = 'imu') -> float:
-    """:func:`pipeline_delay_s` of a gear_sim's run settings, the damper reading ``sensor``
-    ('imu', 'yaw_encoder' or 'gear_states')."""
+    """:func:`pipeline_delay_s` of a gear_sim's run settings.
+
+    ``sensor``: what the damper reads ('imu', 'yaw_encoder' or 'gear_states').
+    """
     period = 1.0 / settings['publish_rate_hz']
     if sensor == 'gear_states':
         every, latency = 1, 0.0

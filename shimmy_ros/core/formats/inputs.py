@@ -2,9 +2,10 @@
 
 :func:`speed_from_cdr` reads a ``geometry_msgs/TwistStamped`` forward speed and
 :func:`profile_from_cdr` a ``nav_msgs/Path`` runway profile and :func:`command_from_cdr`
-an actuator command (``geometry_msgs/WrenchStamped``) straight from the received bytes. Each first checks what the serialized length allows (a velocity message is a few
-dozen bytes; a path's pose count, read from its length field, must be within the limit and
-match the byte length) and only then decodes, so an oversized or malformed message costs
+an actuator command (``geometry_msgs/WrenchStamped``) straight from the received bytes.
+Each first checks what the serialized length allows (a velocity message is a few dozen
+bytes; a path's pose count, read from its length field, must be within the limit and match
+the byte length) and only then decodes, so an oversized or malformed message costs
 microseconds and no allocation. Fixed-layout messages (every pose with a frame id of the same
 length, the usual case) are decoded with numpy views; anything else goes through the
 general codec of :mod:`~shimmy_ros.core.formats.cdr`, with the same outcome. A rejected

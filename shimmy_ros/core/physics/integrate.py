@@ -5,8 +5,8 @@
   :func:`gear_rk4_step` is the same step of the gear model written out for speed.
 * :func:`integrate` advances the gear model over a sequence of steps, each with its own
   forward speed and external strut-axis moment (both held over the step), sampling the
-  runway table at the tire contact from the distance travelled. It stops at the first non-finite or runaway state and reports
-  it; it never returns such a state.
+  runway table at the tire contact from the distance travelled. It stops at the first
+  non-finite or runaway state and reports it; it never returns such a state.
 * :class:`Simulator` owns time, state and distance, and advances with given inputs.
   Stepping in one call or in many gives bit-identical trajectories.
 """
@@ -152,10 +152,10 @@ def _advance(x, x_new, work, s0, speeds, moments, dt, c, prof_s, prof_z, record_
              limit_index, limit_value, states, outs, dist):
     """The stepping loop of :func:`integrate`, allocation-free (a kernel: no refcounting).
 
-    Advances ``x`` (in place) one RK4 step per speed (and moment), writing every ``record_every``-th
-    state, outputs and distance into the given arrays; stops at the first non-finite or
-    runaway state, leaving ``x`` at the last good one. Returns (status, steps done,
-    distance).
+    Advances ``x`` (in place) one RK4 step per speed (and moment), writing every
+    ``record_every``-th state, outputs and distance into the given arrays; stops at the
+    first non-finite or runaway state, leaving ``x`` at the last good one. Returns (status,
+    steps done, distance).
     """
     n_x = x.shape[0]
     s = s0

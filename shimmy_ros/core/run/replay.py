@@ -120,8 +120,10 @@ def offline_topics(session: GearSession) -> Dict[str, str]:
 
 @njit
 def _period_rates(states, speeds, moments, distances, c, prof_s, prof_z, accel):
-    """dx/dt at each recorded state with its period's last speed and moment, and the
-    axle's lateral acceleration into ``accel`` (as the period step computes them)."""
+    """dx/dt at each recorded state with its period's last speed and moment.
+
+    The axle's lateral acceleration goes into ``accel`` (as the period step computes it).
+    """
     out = np.empty_like(states)
     for i in range(states.shape[0]):
         q, slope = sample_profile(prof_s, prof_z, distances[i])

@@ -47,8 +47,11 @@ class Rig:
     def messages(self, periods: np.ndarray, stamps_ns: np.ndarray, psi: np.ndarray,
                  psi_dot: np.ndarray, axle_acceleration: np.ndarray, applied_nm: np.ndarray
                  ) -> List[Tuple[str, int, bytes]]:
-        """The rig's messages of these completed periods: (key, i, data), data goes out at
-        the end of periods[i]; per period the applied moment first, then the sensors."""
+        """The rig's messages of these completed periods: (key, i, data).
+
+        data goes out at the end of periods[i]; per period the applied moment comes first,
+        then the sensors.
+        """
         out: List[Tuple[str, int, bytes]] = []
         if self.actuator is not None:
             n = len(periods)

@@ -245,7 +245,7 @@ class GearSession:
         self.rejections[error.kind or type(error).__name__] += 1
 
     def command(self, torque_nm: float) -> float:
-        """Take an actuator command (N m), in effect from the next period; returns it.
+        """Take an actuator command, N m, in effect from the next period; returns it.
 
         Raises InputError with a kind (counted by the caller) for a bad value, or when the
         run has no actuator.
