@@ -15,6 +15,9 @@ import sys
 import time
 
 import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
@@ -116,6 +119,9 @@ class Probe:
         topic = msgs.TOPICS[key]
         self.publisher(key, qos).publish(LIBRARY.codec(topic.type_name).encode(message))
 
+    def publish_raw(self, key: str, data: bytes, qos=None):
+        self.publisher(key, qos).publish(data)
+
     def publish_until(self, key: str, message: dict, predicate, what: str, timeout=20.0,
                       every=0.25) -> int:
         """Publish until ``predicate`` holds, again every ``every`` s; returns times sent.
@@ -162,16 +168,38 @@ class Probe:
 
     def diagnostics(self):
         """The latest status values of this namespace's gear_sim, or None."""
-        for _, message in reversed(self.received.get('diagnostics', [])):
-            for status in message['status']:
-                if status['name'].startswith(f'{self.ns}/gear_sim'):
-                    return status
-        return None
+        statuses = self.statuses()
+        return statuses[-1] if statuses else None
+
+    def statuses(self):
+        """Every status of this namespace's gear_sim received so far, oldest first."""
+        return [status for _, message in self.received.get('diagnostics', [])
+                for status in message['status']
+                if status['name'].startswith(f'{self.ns}/gear_sim')]
+
+    def wait_diagnostics(self, predicate, what, timeout=20.0):
+        """Spin until the latest status satisfies ``predicate(values)``; returns the values."""
+        def ok():
+            status = self.diagnostics()
+            return status is not None and predicate(values(status))
+        self.spin_until(ok, timeout, what)
+        return values(self.diagnostics())
 
     def close(self):
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+def set_parameter(probe, name, value):
+    """Set one parameter of the probe's gear_sim through its service; the result."""
+    kind = {bool: ParameterType.PARAMETER_BOOL, float: ParameterType.PARAMETER_DOUBLE,
+            str: ParameterType.PARAMETER_STRING, int: ParameterType.PARAMETER_INTEGER}[type(value)]
+    v = ParameterValue(type=kind)
+    setattr(v, {bool: 'bool_value', float: 'double_value', str: 'string_value',
+                int: 'integer_value'}[type(value)], value)
+    request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=v)])
+    return probe.call(SetParameters, 'set_parameters', request).results[0]
 
 
 def values(status) -> dict:

@@ -131,3 +131,25 @@ def test_report_warns_on_skips_and_real_time_factor_not_on_jitter():
     skipped = stats.window(3000 * MS, 7, 0)
     level, text, _ = monitor.run_status(s, _report(timing=skipped))
     assert level == 'WARN' and '7 periods skipped' in text
+
+
+def test_the_compiled_period_step_gives_the_integrators_bits():
+    """GearSession's one-call period step against Simulator.advance_schedule + rhs."""
+    import numpy as np
+    from shimmy_ros.core.physics import model, runway
+    from shimmy_ros.core.physics.integrate import Simulator
+    params = load_parameters()
+    profile = runway.cosine_bump(0.02, 1.0, 5.0)
+    schedule = SpeedSchedule('ramp', 0.0, 5.0, 8.0, 40.0)
+    session = GearSession(params, schedule, profile, 1e-3, 5, 1e-3)
+    sim = Simulator(params, profile, 1e-3)
+    sim.disturb(1e-3)
+    for _ in range(1500):
+        sample = session.run_period()
+        speeds = schedule.speeds(sim.time_s, sim.dt_s, 5)
+        sim.advance_schedule(speeds, record_every=5)
+        rates = model.rhs(sim.state, float(speeds[-1]), 0.0, 0.0, sim._coefficients)
+        assert np.array_equal(sample.state, sim.state) and np.array_equal(sample.rates, rates)
+        assert np.array_equal(sample.outputs, sim.last_outputs)
+        assert sample.distance_m == sim.distance_m
+    assert session.sim.time_s == sim.time_s > 7.0

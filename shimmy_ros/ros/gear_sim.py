@@ -9,10 +9,11 @@ output messages encoded into reusable buffers, published and recorded byte for b
 mode does on pause, reset, divergence and clock jumps.
 """
 
+import gc
 import json
+import os
 from pathlib import Path
 import signal
-import struct
 import sys
 import time
 from typing import Dict, Optional
@@ -20,21 +21,22 @@ from typing import Dict, Optional
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
 from shimmy_ros import __version__
+from shimmy_ros.core import precompile
 from shimmy_ros.core.errors import InputError, ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import profile_from_cdr, speed_from_cdr
-from shimmy_ros.core.formats.mcap_io import Recorder, TIMEBASE_METADATA
+from shimmy_ros.core.formats.mcap_io import Recorder
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     default_parameter_file, from_mapping, load_parameters)
@@ -45,41 +47,58 @@ from shimmy_ros.core.run.replay import run_metadata
 from shimmy_ros.core.run.session import (
     changed_settings, GearSession, SpeedSchedule, VELOCITY_SETTINGS)
 from shimmy_ros.ros import node_params
-from shimmy_ros.ros.inputs import input_ports
+from shimmy_ros.ros.analysis import BackgroundAnalysis
+from shimmy_ros.ros.drive import (
+    AFAP_SLICE_S, Drive, EXIT_OK, EXIT_STARTUP, LOCKSTEP_TICK_S, MAX_PERIODS_PER_TICK)
+from shimmy_ros.ros.inputs import input_ports, InputSink
 from shimmy_ros.ros.interfaces import message_class, to_qos
 from shimmy_ros.ros.node_params import StartupError
 from shimmy_ros.ros.outputs import create_publishers, PeriodOutputs, Reports
 
 __all__ = ['GearSimNode', 'main', 'message_class', 'StartupError', 'to_qos']
 
-#: Wall time one as-fast-as-possible callback may run before yielding to the executor, s.
-AFAP_SLICE_S = 0.005
-#: Wait after the subscribers matched before an as-fast-as-possible run starts, s.
-MATCH_SETTLE_S = 0.5
-DIAGNOSTICS_PERIOD_S = 1.0
-#: Lockstep: how often the node looks for inputs and unfinished catch-up between /clock
-#: messages, s.
-LOCKSTEP_TICK_S = 0.01
-#: Most periods one tick runs (a longer backlog is caught up over the next ticks), and
-#: the largest drift of the system clock against the steady clock tolerated before the
-#: real-time stamps are re-based on it, ns.
-MAX_PERIODS_PER_TICK = 100
-SYSTEM_CLOCK_STEP_NS = 100_000_000
-#: Exit statuses: a run that ended normally (signal, duration), a batch run that diverged,
-#: parameters that do not allow a start.
-EXIT_OK, EXIT_DIVERGED, EXIT_STARTUP = 0, 1, 2
-_CLOCK = struct.Struct('<iI')
 #: Default log time of an event: the run's current time.
 _NOW = object()
+DIAGNOSTICS_PERIOD_S = 1.0
 
 
-class GearSimNode(Node):
+class GearSimNode(Drive, Node):
     """The gear_sim node (see the module docstring)."""
 
     def __init__(self, **kwargs):
         super().__init__('gear_sim', **kwargs)
         self.log = self.get_logger()
-        self.started_wall = time.monotonic()
+        gear_values = self._declare_parameters()
+        use_sim_time = self.get_parameter('use_sim_time').value
+        self.mode = ('external' if use_sim_time else
+                     'as_fast_as_possible' if self.p['as_fast_as_possible'] else 'realtime')
+        self.batch = self.mode == 'as_fast_as_possible' or self.p['duration_s'] > 0.0
+        # publishers first: discovery goes on while the compiled model loads
+        library = MessageLibrary()
+        publishers = create_publishers(self, self.mode == 'as_fast_as_possible' or (
+            self.mode == 'realtime' and self.p['publish_clock']))
+        if not precompile.cache_warm(('period step',)):
+            self.log.info(f'first start with an empty compile cache '
+                          f'({os.environ.get("NUMBA_CACHE_DIR")}): compiling the period step '
+                          f'now, a few seconds (scripts/setup.sh and colcon build compile '
+                          f'ahead of time)')
+        self.session = self._make_session(gear_values)      # (loads or compiles the model)
+        self.profile_source = json.dumps(self.session.sim.profile.source, sort_keys=True)
+        self._init_time_base()
+        self._init_topics(publishers, library)
+        self.add_pre_set_parameters_callback(self._convert_parameters)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.create_service(Trigger, '~/reset', self._srv_reset)
+        self.create_service(Trigger, '~/disturb', self._srv_disturb)
+        self.create_service(SetBool, '~/pause', self._srv_pause)
+        self.create_service(SetBool, '~/record', self._srv_record)
+        self._start_clock()
+        self.analysis = BackgroundAnalysis(self.session, self.log)
+        self._log_start()
+
+    def _declare_parameters(self) -> Dict:
+        """Declare the node's and the gear's parameters; returns the gear values."""
         self.p = node_params.declare_node_params(self)
         gear_file = Path(self.p['gear_file']) if self.p['gear_file'] else default_parameter_file()
         self.gear_file = gear_file
@@ -92,39 +111,36 @@ class GearSimNode(Node):
             near = node_params.closest_name(self, name)
             self.log.warning(f'ignored parameter {name} = {value!r}: gear_sim has no such '
                              f'parameter' + (f' (did you mean {near}?)' if near else ''))
-        self.session = self._make_session(gear_values)
-        self.profile_source = json.dumps(self.session.sim.profile.source, sort_keys=True)
+        return gear_values
 
-        use_sim_time = self.get_parameter('use_sim_time').value
-        self.mode = ('external' if use_sim_time else
-                     'as_fast_as_possible' if self.p['as_fast_as_possible'] else 'realtime')
-        self.batch = self.mode == 'as_fast_as_possible' or self.p['duration_s'] > 0.0
+    def _init_time_base(self) -> None:
         self.period_ns = int(round(self.session.period_s * 1e9))
         self.pacer = Pacer(self.period_ns, MAX_PERIODS_PER_TICK,
                            max(1, int(round(self.p['max_catch_up_s'] / self.session.period_s))))
         self.timing = TimingStats(self.period_ns)
         self.duration_steps = int(round(self.p['duration_s'] / self.session.sim.dt_s))
         # the run's time base: stamp of grid period k = epoch_ns + k period_ns (real time:
-        # set just before the recording starts; lockstep: the first /clock)
+        # set just before the clock starts; lockstep: the first /clock)
         self.epoch_ns: Optional[int] = 0 if self.mode == 'as_fast_as_possible' else None
         self.start_steady_ns = 0
         self._announced_epoch = self.epoch_ns      # stamps = this + simulated time (replay)
         self._timebase_dirty = False
         self.finished = False
         self.exit_code = EXIT_OK
+        self.on_finish = lambda: None          # main() sets it: wakes the spinning loop
         self._ready_since = None
         self._divergence_logged = False
         self._backlog_since_ns = 0
+        self._last_clock_ns: Optional[int] = None
+        self._anchored = False
         self.clock_jumps = {'forward': 0, 'back': 0}
         self.velocity_received_ns: Optional[int] = None
         self.profile_received_ns: Optional[int] = None
         self._profile_bytes: Optional[bytes] = None
         self._first_publish_s: Optional[float] = None
 
-        library = MessageLibrary()
-        publish_clock = self.mode == 'as_fast_as_possible' or (
-            self.mode == 'realtime' and self.p['publish_clock'])
-        publishers = create_publishers(self, publish_clock)
+    def _init_topics(self, publishers: Dict, library: MessageLibrary) -> None:
+        """Recorder, outputs, reports and input ports; everything recorded is registered."""
         recorded = {pub.topic_name: (msgs.TOPICS[key].type_name, msgs.TOPICS[key].qos)
                     for key, pub in publishers.items()}
         self.recorder = Recorder(recorded, library, on_error=lambda m: self.log.error(
@@ -132,8 +148,11 @@ class GearSimNode(Node):
         self.outputs = PeriodOutputs(publishers, self.recorder)
         self.reports = Reports(publishers, self.recorder, library)
         self.rejection_log = RejectionLog(self.log.warning)
-        self.ports = input_ports(self, self._apply_velocity, self._apply_profile,
-                                 self.recorder.write, self.session.reject, self.rejection_log)
+        sink = InputSink(self.recorder.write, self.session.reject, self.rejection_log,
+                         self._event)
+        self.ports = input_ports(self, sink, lambda: self.p['runway.max_points'],
+                                 self._apply_velocity, self._prepare_profile,
+                                 self._apply_profile)
         self._names = dict(self.outputs.names)
         for key, port in zip(('velocity', 'runway_profile'), self.ports):
             self._names[key] = port.topic_name
@@ -143,15 +162,8 @@ class GearSimNode(Node):
             recorded['/clock'] = (msgs.CLOCK, msgs.CLOCK_QOS)
         self.recorder.topics = recorded
 
-        self.add_pre_set_parameters_callback(self._convert_parameters)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-        self.create_service(Trigger, '~/reset', self._srv_reset)
-        self.create_service(Trigger, '~/disturb', self._srv_disturb)
-        self.create_service(SetBool, '~/pause', self._srv_pause)
-        self.create_service(SetBool, '~/record', self._srv_record)
-
-        self.session.critical                       # (takes a moment: before the clock starts)
+    def _start_clock(self) -> None:
+        """Anchor the time base, open the recording, start the timers."""
         if self.mode == 'realtime':
             self.epoch_ns = self._announced_epoch = self.get_clock().now().nanoseconds
             self.start_steady_ns = time.monotonic_ns()
@@ -171,7 +183,6 @@ class GearSimNode(Node):
             self.pacer.start(self.start_steady_ns)
             self.timing.reference(self.start_steady_ns, False)
             self.create_timer(self.session.period_s, self._on_tick, clock=steady)
-        self._log_start()
 
     def _make_session(self, gear_values: Dict) -> GearSession:
         try:
@@ -190,214 +201,16 @@ class GearSimNode(Node):
 
     # helpers ---------------------------------------------------------------------------------
 
-    def stamp_ns(self, index: Optional[int] = None) -> int:
-        """Stamp of grid period ``index`` (default: the last one run or held), ns."""
-        return (self.epoch_ns or 0) + (self.pacer.index if index is None else index) \
-            * self.period_ns
-
-    def now_ns(self) -> Optional[int]:
-        """The run's current time (stamps, recording log times), ns.
-
-        None before the first /clock in lockstep (records are then kept until it comes).
-        """
-        return None if self.epoch_ns is None else self.stamp_ns()
-
     def _log_start(self) -> None:
         s = self.session
         rec = self.recorder.status if self.recorder.active else 'recording off'
+        critical = 'computed aside, logged when ready'
         self.log.info(
             f'shimmy_ros {__version__}: 5-DOF nose gear {self.gear_file.name} on a '
             f'{s.sim.profile.source["kind"]} runway, {s.schedule.describe()} until a velocity '
             f'message arrives; {self.mode} at {1.0 / s.period_s:g} Hz '
             f'({s.steps_per_period} x {s.sim.dt_s * 1e3:g} ms RK4 steps); critical velocity '
-            f'{s.critical.describe()}; {rec}')
-
-    # time ------------------------------------------------------------------------------------
-
-    def _on_tick(self) -> None:
-        """Real time: run the periods due on the steady clock."""
-        wall = time.monotonic_ns()
-        self._poll_inputs(wall)
-        shift = self.pacer.observe(wall)
-        if shift is not None:
-            self._on_shift(shift, wall)
-        self._advance(wall, wall, self.pacer.oldest_due_ns())
-
-    def _on_clock(self, data: bytes) -> None:
-        """Lockstep: each /clock message makes the periods up to its time due."""
-        wall = time.monotonic_ns()
-        if len(data) != 12:
-            self.session.reject(InputError('malformed /clock message', 'clock_malformed'))
-            return
-        sec, nanosec = _CLOCK.unpack_from(data, 4)
-        clock_ns = sec * 1_000_000_000 + nanosec
-        if not self.pacer.started:
-            self.epoch_ns = self._announced_epoch = clock_ns
-            self.pacer.start(clock_ns)
-            self.timing.reference(clock_ns, False)
-            self.recorder.add_metadata(TIMEBASE_METADATA, {'epoch_ns': str(clock_ns)})
-            self.recorder.set_time_origin(clock_ns)
-            self.log.info(f'lockstep: the first /clock ({clock_ns * 1e-9:.6f} s) starts the '
-                          f'run; stamps follow /clock')
-        self.recorder.write('/clock', clock_ns, data)
-        self._poll_inputs(wall)
-        before = self.pacer.backlog
-        shift = self.pacer.observe(clock_ns)
-        if shift is not None:
-            self._on_shift(shift, wall, clock_ns)
-        if before == 0 and self.pacer.backlog:
-            self._backlog_since_ns = wall
-        self._advance(wall, clock_ns, self._backlog_since_ns)
-
-    def _on_tick_lockstep(self) -> None:
-        """Lockstep between /clock messages: inputs, and a backlog left by a long catch-up."""
-        if not self.pacer.started:
-            return
-        wall = time.monotonic_ns()
-        self._poll_inputs(wall)
-        if self.pacer.backlog or self.session.paused:
-            self._advance(wall, None, self._backlog_since_ns)
-
-    def _on_tick_fast(self) -> None:
-        """As fast as possible: run periods for a slice of wall time, then yield."""
-        if self.finished or not self._subscribers_ready():
-            return
-        wall = time.monotonic_ns()
-        self._poll_inputs(wall)
-        if self.session.paused:
-            return                       # the node is the clock: time stands still
-        if self.p['wait_for_subscribers']:
-            # back-pressure: never more periods than the publishers keep, then wait until
-            # the reliable subscribers acknowledged them
-            for _ in range(msgs.STREAM.depth):
-                if self.finished or not self._run_period(time.monotonic_ns()):
-                    break
-            self.outputs.wait_acked(Duration(seconds=1.0))
-        else:
-            stop_at = wall + int(AFAP_SLICE_S * 1e9)
-            now = wall
-            while now < stop_at and not self.finished:
-                if not self._run_period(now):
-                    break
-                now = time.monotonic_ns()
-        self.timing.reference(time.monotonic_ns(), False)
-
-    def _subscribers_ready(self) -> bool:
-        """As fast as possible: True once ``wait_for_subscribers`` matched MATCH_SETTLE_S ago.
-
-        Discovery is not symmetric: the publisher sees a subscriber before that subscriber
-        accepts its data, so the start waits a little after the match.
-        """
-        if self._ready_since is None:
-            wanted = self.p['wait_for_subscribers']
-            if self.outputs.subscriber_count() < wanted:
-                return False
-            self._ready_since = time.monotonic()
-            self.timing.reference(time.monotonic_ns(), False)
-        return self.p['wait_for_subscribers'] == 0 or \
-            time.monotonic() - self._ready_since >= MATCH_SETTLE_S
-
-    def _advance(self, wall_ns: int, reference_ns: Optional[int], oldest_due_wall_ns: int
-                 ) -> None:
-        """Run (or hold) what is due; at most MAX_PERIODS_PER_TICK periods."""
-        holding = self.session.paused or self.session.diverged
-        if holding:
-            if self.pacer.hold():
-                self._timebase_dirty = True
-                self.timing.interrupt()
-                if self.outputs.has_clock:       # time goes on while the model is held
-                    self.outputs.clock(self.stamp_ns())
-        else:
-            n = self.pacer.due()
-            if n:
-                self.timing.tick(wall_ns - oldest_due_wall_ns)
-                for _ in range(n):
-                    if not self._run_period(wall_ns) or self.finished:
-                        break
-        if reference_ns is not None:
-            self.timing.reference(reference_ns, holding)
-        self.timing.short_window(wall_ns)
-
-    def _run_period(self, wall_ns: int) -> bool:
-        """Run the next grid period; publish and record it. False when it diverged."""
-        if self._timebase_dirty:
-            self._announce_timebase()
-        values = self.session.step_period()
-        stamp = self.stamp_ns(self.pacer.consume())
-        if values is None:
-            self._on_divergence()
-            return False
-        self.outputs.period(stamp, values)
-        if self.outputs.has_clock:
-            self.outputs.clock(stamp)
-        self.timing.publish(time.monotonic_ns())
-        if self._first_publish_s is None:
-            self._first_publish_s = time.monotonic() - self.started_wall
-        if self.duration_steps and self.session.sim.steps >= self.duration_steps:
-            self.finish(EXIT_OK)
-        return True
-
-    def _on_shift(self, shift, wall_ns: int, clock_ns: Optional[int] = None) -> None:
-        """A backlog skipped, or /clock jumped: log, count, tell a replay, re-anchor."""
-        jump_s = shift.jump_ns * 1e-9
-        self._timebase_dirty = True
-        if shift.kind == 'back':
-            self.clock_jumps['back'] += 1
-            self.session.reset()
-            self.pacer.reanchor(clock_ns)
-            self.timing.rebase_reference(clock_ns)
-            self.timing.interrupt()
-            self._divergence_logged = False
-            self.log.warning(f'/clock jumped back by {-jump_s:.6f} s to {clock_ns * 1e-9:.6f} s:'
-                             f' the gear was reset to straight rolling and the stamps follow '
-                             f'/clock from there (as ROS timers and tf do on a backward jump)')
-            self._event('clock_jump', direction='back', jump_s=jump_s)
-            self._event('reset')
-            return
-        limit = self.p['max_catch_up_s']
-        if self.mode == 'external':
-            self.clock_jumps['forward'] += 1
-            self.log.warning(f'/clock jumped forward by {jump_s:.6f} s (more than '
-                             f'max_catch_up_s = {limit:g} s): skipped {shift.periods} periods;'
-                             f' the model goes on from its state at the new time')
-        else:
-            self.log.warning(f'the node fell {jump_s:.3f} s behind the clock (more than '
-                             f'max_catch_up_s = {limit:g} s): skipped {shift.periods} '
-                             f'periods; stamps keep following the clock')
-        self._event('clock_jump', direction='forward', jump_s=jump_s,
-                    skipped_periods=shift.periods)
-
-    def _announce_timebase(self) -> None:
-        """Tell a replay that stamps moved against simulated time (held or skipped periods)."""
-        self._timebase_dirty = False
-        sim_ns = int(round(self.session.sim.time_s * 1e9))
-        epoch = self.stamp_ns(self.pacer.index + 1) - (sim_ns + self.period_ns)
-        if epoch == self._announced_epoch:
-            return
-        old = self._announced_epoch
-        self._announced_epoch = epoch
-        self._event('timebase', log_ns=None if old is None else old + sim_ns, epoch_ns=epoch)
-
-    def _on_divergence(self) -> None:
-        if self._divergence_logged:
-            return
-        self._divergence_logged = True
-        s = self.session
-        self._event('diverged')
-        if self.batch:
-            self.log.error(f'the state diverged at t = {s.diverged_at_s:.3f} s (speed '
-                           f'{s.speed_now():.2f} m/s): the batch run ends (exit status '
-                           f'{EXIT_DIVERGED})')
-            self.finish(EXIT_DIVERGED)
-            return
-        self.log.error(f'the state diverged at t = {s.diverged_at_s:.3f} s (speed '
-                       f'{s.speed_now():.2f} m/s): states are no longer published; call '
-                       f'~/reset')
-
-    def finish(self, code: int) -> None:
-        """End the run (the main loop stops; the recording is finalised)."""
-        self.finished = True
-        self.exit_code = code
+            f'{critical}; {rec}')
 
     def _event(self, kind: str, log_ns=_NOW, **fields) -> None:
         """Publish and record a state-changing event (what a replay must repeat)."""
@@ -415,8 +228,11 @@ class GearSimNode(Node):
         self.session.set_external_speed(speed_from_cdr(data, self.p['max_input_speed_m_s']))
         self.velocity_received_ns = wall_ns
 
-    def _apply_profile(self, data: bytes, wall_ns: int) -> None:
-        profile = profile_from_cdr(data, self.p['runway.max_points'])
+    def _prepare_profile(self, data: bytes):
+        """Decode a runway profile (in the input thread)."""
+        return profile_from_cdr(data, self.p['runway.max_points'])
+
+    def _apply_profile(self, profile, data: bytes, wall_ns: int) -> None:
         self.session.set_profile(profile)
         self._profile_bytes = data
         self.profile_received_ns = wall_ns
@@ -477,7 +293,7 @@ class GearSimNode(Node):
             return
         self._event('parameters', changes=own)
         self.p = self.session.apply_changes(self.p, own)
-        if any(name.startswith('gear.') for name in own):
+        if any(name.startswith('gear.') for name in own) and self.analysis.ready:
             self.log.info(f'gear parameters changed: critical velocity '
                           f'{self.session.critical.describe()}')
         if any(name in VELOCITY_SETTINGS for name in own):
@@ -552,7 +368,8 @@ class GearSimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         wall = time.monotonic_ns()
-        self._check_system_clock(wall)
+        self.analysis.poll()
+        self._check_system_clock()
         wall_s, cpu = time.monotonic(), time.process_time()
         cpu_share = (cpu - self._window_cpu[1]) / max(wall_s - self._window_cpu[0], 1e-9)
         self._window_cpu = (wall_s, cpu)
@@ -568,26 +385,15 @@ class GearSimNode(Node):
             inputs={key: port.counter.window(figures.span_s)
                     for key, port in zip(('velocity', 'runway_profile'), self.ports)},
             clock_jumps=dict(self.clock_jumps), first_state_s=self._first_publish_s,
-            started=self.pacer.started and self.pacer.index > 0)
+            started=self.pacer.started and self.pacer.index > 0,
+            analysis_ready=self.analysis.ready)
         level, text, values = run_status(self.session, report)
         now = self.now_ns()
         status = (level, self.get_fully_qualified_name() + STATUS_SUFFIX, text, values)
         stamp = now if now is not None else self.get_clock().now().nanoseconds
-        self.reports.publish('diagnostics', msgs.diagnostics(stamp, [status]), now)
+        self.reports.publish('diagnostics', msgs.diagnostics(stamp, [status]), now,
+                             record=now is not None)
         self.rejection_log.flush()
-
-    def _check_system_clock(self, wall_ns: int) -> None:
-        """Real time: re-base the stamps when the system clock was stepped (NTP, by hand)."""
-        if self.mode != 'realtime':
-            return
-        system = self.get_clock().now().nanoseconds
-        drift = system - (self.epoch_ns + (wall_ns - self.start_steady_ns))
-        if abs(drift) > SYSTEM_CLOCK_STEP_NS:
-            self.epoch_ns += drift
-            self._timebase_dirty = True
-            self.log.warning(f'the system clock was stepped by {drift * 1e-9:+.3f} s: the '
-                             f'stamps follow it from now on')
-            self._event('clock_jump', direction='system', jump_s=drift * 1e-9)
 
     def close(self) -> None:
         """Finalise the recording (on shutdown)."""
@@ -595,7 +401,9 @@ class GearSimNode(Node):
         if path:
             self.log.info(f'recording finalised: {path}')
         for port in getattr(self, 'ports', ()):
-            port.subscription.destroy()
+            port.close()
+        if getattr(self, 'analysis', None) is not None:
+            self.analysis.close()
 
 
 def main(args=None) -> int:
@@ -613,21 +421,26 @@ def main(args=None) -> int:
         logger.fatal(f'cannot start: {str(exc).splitlines()[0][:300]}')
         return EXIT_STARTUP
     stop = {'signal': None}
+    done = Future()            # completed by a signal or by the end of the run
 
     def on_signal(signum, frame):
         stop['signal'] = signum
+        if not done.done():
+            done.set_result(signum)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, on_signal)
     node = None
     code = EXIT_OK
     try:
         node = GearSimNode()
+        node.on_finish = lambda: done.done() or done.set_result(node.exit_code)
+        gc.freeze()            # the start-up's objects: never scanned again by the collector
         executor = EventsExecutor()
         executor.add_node(node)
         # EventsExecutor (rclpy 7.1.6): spin only with a finite timeout, or it busy-loops and
-        # ignores signals
+        # ignores signals; spinning until a future (not once per callback) halves its cost
         while rclpy.ok() and not node.finished and stop['signal'] is None:
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_until_future_complete(done, timeout_sec=0.5)
         code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

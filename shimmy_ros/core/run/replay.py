@@ -30,7 +30,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from shimmy_ros import __version__
-from shimmy_ros.core.errors import brief, RunFileError, ShimmyError
+from shimmy_ros.core.errors import brief, InputError, RunFileError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
@@ -201,6 +201,10 @@ class RunEngine:
         elif kind == 'timebase':
             # the node held or skipped periods: its stamps moved against simulated time
             self.epoch_ns = _int(event, 'epoch_ns', 0, fl.MAX_STAMP_NS, where)
+        elif kind == 'input_refused':
+            # refused by the node from its size alone (so not recorded): counted the same
+            s.reject(InputError(f'{where}: {brief(str(event.get("topic")), 100)} refused',
+                                str(event.get('rejected_as') or 'input_refused')[:60]))
         # 'diverged', 'clock_jump', 'pause', 'resume': what the node saw; the model repeats
         # the divergence by itself, and the time base follows the 'timebase' events
 
