@@ -142,6 +142,9 @@ class RunEngine:
         self.node = dict(node_params)
         self.epoch_ns = int(epoch_ns)
         self.writer = writer
+        topics = dict(topics)
+        for key in session.rig.keys() if session.rig is not None else ():
+            topics.setdefault(key, RIG_TOPICS[key])     # (a file naming none: the defaults)
         self.topics = topics
         self.library = library
         self._codec = {key: library.codec(msgs.TOPICS[key].type_name) for key in topics}
