@@ -49,6 +49,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml', 'README.md', 'rosdep.yaml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.csv')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -61,6 +62,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gear_sim = shimmy_ros.ros.gear_sim:main',
+            'shimmy_damper = shimmy_ros.ros.damper:main',
             'shimmy_stability = shimmy_ros.tools.stability_cli:main',
             'shimmy_simulate = shimmy_ros.tools.simulate_cli:main',
             'shimmy_resimulate = shimmy_ros.tools.resimulate_cli:main',

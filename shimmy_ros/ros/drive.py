@@ -133,6 +133,9 @@ class Drive:
         """As fast as possible: run periods for a slice of wall time, then yield."""
         if self.finished or not self._subscribers_ready():
             return
+        if self.lockstep:
+            self._lockstep_slice()
+            return
         wall = time.monotonic_ns()
         self._poll_inputs(wall)
         if self.session.paused:
@@ -153,6 +156,24 @@ class Drive:
                 now = time.monotonic_ns()
         self.timing.reference(time.monotonic_ns(), False)
 
+    def _lockstep_slice(self) -> None:
+        """Lockstep co-simulation: each period waits for the command answering the last.
+
+        Runs periods for a slice of wall time; a wait that outlasts the slice goes on in
+        the next tick (the executor serves services and diagnostics in between).
+        """
+        wall = time.monotonic_ns()
+        stop_at = wall + int(AFAP_SLICE_S * 1e9)
+        link = self.rig_link
+        while not self.finished:
+            if link.wait(stop_at) == 'pending':
+                break
+            now = time.monotonic_ns()
+            self._poll_inputs(now)
+            if self.session.paused or not self._run_period(now) or now >= stop_at:
+                break
+        self.timing.reference(time.monotonic_ns(), False)
+
     def _subscribers_ready(self) -> bool:
         """As fast as possible: True once ``wait_for_subscribers`` matched MATCH_SETTLE_S ago.
 
@@ -163,9 +184,11 @@ class Drive:
             wanted = self.p['wait_for_subscribers']
             if self.outputs.subscriber_count() < wanted:
                 return False
+            if self.lockstep and not self.rig_link.ready(self.outputs):
+                return False
             self._ready_since = time.monotonic()
             self.timing.reference(time.monotonic_ns(), False)
-        return self.p['wait_for_subscribers'] == 0 or \
+        return (self.p['wait_for_subscribers'] == 0 and not self.lockstep) or \
             time.monotonic() - self._ready_since >= MATCH_SETTLE_S
 
     def _advance(self, wall_ns: int, reference_ns: Optional[int], oldest_due_wall_ns: int,
@@ -200,7 +223,10 @@ class Drive:
         if values is None:
             self._on_divergence()
             return False
-        self.outputs.period(stamp, values)
+        rig = self.session.rig_messages(stamp) if self.session.rig is not None else ()
+        self.outputs.period(stamp, values, rig)
+        if self.rig_link is not None:
+            self.rig_link.published(rig, stamp)
         self.timing.publish(time.monotonic_ns())
         if self._first_publish_s is None:
             self._first_publish_s = process_age_s()

@@ -40,6 +40,7 @@ from shimmy_ros.core.formats.mcap_io import Recorder
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     default_parameter_file, from_mapping, load_parameters)
+from shimmy_ros.core.run import rig
 from shimmy_ros.core.run.inputs import RejectionLog
 from shimmy_ros.core.run.monitor import run_status, RunReport, STATUS_SUFFIX
 from shimmy_ros.core.run.pacing import Pacer, TimingStats
@@ -54,11 +55,14 @@ from shimmy_ros.ros.inputs import input_ports, InputSink
 from shimmy_ros.ros.interfaces import message_class, to_qos
 from shimmy_ros.ros.node_params import StartupError
 from shimmy_ros.ros.outputs import create_publishers, PeriodOutputs, Reports
+from shimmy_ros.ros.rig import RigLink
 
 __all__ = ['GearSimNode', 'main', 'message_class', 'StartupError', 'to_qos']
 
 #: Default log time of an event: the run's current time.
 _NOW = object()
+#: Topic keys of the input ports, in the order of ``GearSimNode.ports``.
+INPUT_KEYS = ('velocity', 'runway_profile', 'actuator_command')
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
@@ -76,7 +80,7 @@ class GearSimNode(Drive, Node):
         # publishers first: discovery goes on while the compiled model loads
         library = MessageLibrary()
         publishers = create_publishers(self, self.mode == 'as_fast_as_possible' or (
-            self.mode == 'realtime' and self.p['publish_clock']))
+            self.mode == 'realtime' and self.p['publish_clock']), rig.output_keys(self.p))
         if not precompile.cache_warm(('period step',)):
             self.log.info(f'first start with an empty compile cache '
                           f'({os.environ.get("NUMBA_CACHE_DIR")}): compiling the period step '
@@ -153,8 +157,12 @@ class GearSimNode(Drive, Node):
         self.ports = input_ports(self, sink, lambda: self.p['runway.max_points'],
                                  self._apply_velocity, self._prepare_profile,
                                  self._apply_profile)
+        self.rig_link = None
+        if self.session.actuator is not None:
+            self.rig_link = RigLink(self, sink, self.p, self.lockstep)
+            self.ports.append(self.rig_link.port)
         self._names = dict(self.outputs.names)
-        for key, port in zip(('velocity', 'runway_profile'), self.ports):
+        for key, port in zip(INPUT_KEYS, self.ports):
             self._names[key] = port.topic_name
             recorded[port.topic_name] = (msgs.TOPICS[key].type_name, msgs.TOPICS[key].qos)
         if self.mode == 'external':
@@ -194,10 +202,31 @@ class GearSimNode(Drive, Node):
                 raise StartupError(f'publish period 1/{rate:g} Hz is not a whole number of '
                                    f'model steps of {dt:g} s')
             profile = runway.from_settings(self.p)
-            return GearSession(params, SpeedSchedule.from_settings(self.p), profile, dt, steps,
-                               self.p['initial_disturbance_rad'])
+            session = GearSession(params, SpeedSchedule.from_settings(self.p), profile, dt,
+                                  steps, self.p['initial_disturbance_rad'])
+            session.configure_rig(self.p)
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
+        self.lockstep = self._lockstep_wanted(session)
+        return session
+
+    def _lockstep_wanted(self, session: GearSession) -> bool:
+        """True for a lockstep co-simulation; its settings checked (StartupError)."""
+        if not self.p['actuator.lockstep']:
+            return False
+        if session.actuator is None:
+            raise StartupError('actuator.lockstep needs actuator.enabled: true (the node '
+                               'waits for actuator commands)')
+        answers = self.p['actuator.command_answers']
+        if answers != 'gear_states' and answers not in session.rig.keys():
+            raise StartupError(f'actuator.command_answers is {answers!r}, which the node does '
+                               f'not publish: enable it (sensors.*.enabled) or answer '
+                               f'gear_states')
+        if self.mode != 'as_fast_as_possible':
+            self.log.warning(f'actuator.lockstep is for as_fast_as_possible runs (the node is '
+                             f'the clock); ignored in {self.mode} mode')
+            return False
+        return True
 
     # helpers ---------------------------------------------------------------------------------
 
@@ -383,10 +412,15 @@ class GearSimNode(Drive, Node):
             profile_source=self.profile_source, profile_age_s=ages[1],
             recording=self.recorder.status,
             inputs={key: port.counter.window(figures.span_s)
-                    for key, port in zip(('velocity', 'runway_profile'), self.ports)},
+                    for key, port in zip(INPUT_KEYS, self.ports)},
             clock_jumps=dict(self.clock_jumps), first_state_s=self._first_publish_s,
             started=self.pacer.started and self.pacer.index > 0,
             analysis_ready=self.analysis.ready)
+        if self.session.rig is not None:
+            latency, lockstep = (self.rig_link.report() if self.rig_link is not None
+                                 else (None, None))
+            report.rig_values, report.rig_problems = rig.rig_status(self.session, latency,
+                                                                    lockstep)
         level, text, values = run_status(self.session, report)
         now = self.now_ns()
         status = (level, self.get_fully_qualified_name() + STATUS_SUFFIX, text, values)

@@ -109,6 +109,11 @@ class RawTaker:
         sequence = int.from_bytes(self._info.raw[16:24], 'little')
         return self._array.buffer_length, (None if sequence in (0, 2 ** 64 - 1) else sequence)
 
+    def received_ns(self) -> Optional[int]:
+        """When the middleware received the message taken last (system clock, ns), if known."""
+        value = int.from_bytes(self._info.raw[8:16], 'little', signed=True)
+        return value if value > 0 else None
+
     def head(self, n: int) -> bytes:
         """The first n bytes of the message taken last."""
         return ctypes.string_at(self._array.buffer, min(n, self._array.buffer_length))
@@ -130,6 +135,7 @@ class _RclpyTaker:
         self._handle = handle
         self._msg_type = msg_type
         self._data = b''
+        self._received = None
 
     def take(self):
         with self._handle:
@@ -137,7 +143,11 @@ class _RclpyTaker:
         if item is None:
             return None
         self._data, info = item
+        self._received = info.get('received_timestamp')
         return len(self._data), info.get('publication_sequence_number')
+
+    def received_ns(self):
+        return self._received or None
 
     def head(self, n: int) -> bytes:
         return self._data[:n]
@@ -162,6 +172,7 @@ class PolledSubscription:
             self._handle = _rclpy.Subscription(node.handle, msg_type, topic,
                                                qos_profile.get_c_qos_profile())
         self.topic_name = self._handle.get_topic_name()
+        self._wait_set = None
         libraries = _libraries()
         self.taker = (RawTaker(self._handle, libraries) if libraries
                       else _RclpyTaker(self._handle, msg_type))
@@ -171,8 +182,18 @@ class PolledSubscription:
         with self._handle:
             return self._handle.get_publisher_count()
 
+    def wait(self, context, timeout_ns: int) -> None:
+        """Block (without the GIL) until a message is waiting or ``timeout_ns`` passed."""
+        with self._handle, context.handle:
+            if self._wait_set is None:
+                self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+            self._wait_set.clear_entities()
+            self._wait_set.add_subscription(self._handle)
+            self._wait_set.wait(max(0, int(timeout_ns)))
+
     def destroy(self) -> None:
         """Release the subscription and its buffer."""
+        self._wait_set = None
         self.taker.close()
         self._handle.destroy_when_not_in_use()
 

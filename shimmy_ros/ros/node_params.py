@@ -110,13 +110,14 @@ def _allowed(descriptor: ParameterDescriptor, default: Any) -> str:
     return f'it must be {_kind_word(default)}'
 
 
-def declare_node_params(node) -> Dict[str, Any]:
+def declare_node_params(node, table=NODE_PARAMS) -> Dict[str, Any]:
     """Declare the node parameters; return their values (overrides from the launch applied).
 
-    Raises StartupError (one line) for an override rclpy refuses.
+    ``table``: the NodeParam list (gear_sim's by default). Raises StartupError (one line)
+    for an override rclpy refuses.
     """
     values = {}
-    for p in NODE_PARAMS:
+    for p in table:
         d = _descriptor(p.name, p.description, p.read_only, p.limits, p.default, p.choices)
         values[p.name] = _declare(node, p.name, p.default, d)
         if p.choices and values[p.name] not in p.choices:

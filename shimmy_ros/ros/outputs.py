@@ -8,7 +8,7 @@ one array the compiled period step fills. :class:`Reports` publishes what is not
 period: diagnostics and events (general codec; about once a second).
 """
 
-from typing import Dict, Optional
+from typing import Dict, Optional, Sequence, Tuple
 
 from shimmy_ros.core.formats import fixed_layout
 from shimmy_ros.core.formats import messages as msgs
@@ -23,10 +23,11 @@ _POSITION, _VELOCITY, _FORCE, _TORQUE = (stepper.POSITION, stepper.VELOCITY, ste
 OUTPUT_KEYS = ('gear_states', 'tire_wrench', 'clock', 'diagnostics', 'events')
 
 
-def create_publishers(node, publish_clock: bool) -> Dict[str, object]:
-    """The node's publishers by topic key."""
+def create_publishers(node, publish_clock: bool,
+                      rig_keys: Tuple[str, ...] = ()) -> Dict[str, object]:
+    """The node's publishers by topic key (``rig_keys``: the rig's enabled outputs)."""
     pubs = {}
-    for key in OUTPUT_KEYS:
+    for key in OUTPUT_KEYS + tuple(rig_keys):
         if key == 'clock' and not publish_clock:
             continue
         topic = msgs.TOPICS[key]
@@ -53,28 +54,41 @@ class PeriodOutputs:
         self._clock_name = self.names.get('clock')
         self._period_topics = (self.names['gear_states'], self.names['tire_wrench']) + (
             (self._clock_name,) if self._clock_name else ())
+        self._rig = {key: (pub.topic_name, pub.handle) for key, pub in publishers.items()
+                     if key in msgs.HIL_OUTPUT_KEYS}
+        self._publishers = publishers
 
     @property
     def has_clock(self) -> bool:
         """True when the node publishes /clock."""
         return self._clock_pub is not None
 
-    def period(self, stamp_ns: int, values) -> None:
+    def period(self, stamp_ns: int, values, rig: Sequence[Tuple[str, bytes]] = ()) -> None:
         """Publish and record one period's messages (the values are the stepper's).
 
-        gear_states and tire_wrench, and /clock when the node is the time source.
+        gear_states and tire_wrench, /clock when the node is the time source, then the
+        rig's messages of the period (``rig``: (topic key, bytes), encoded by the core).
         """
         v = values.tolist()
         states = bytes(self._js.encode_into(stamp_ns, v[_POSITION], v[_VELOCITY]))
         wrench = bytes(self._ws.encode_into(stamp_ns, v[_FORCE], v[_TORQUE]))
         self._states.publish_raw(states)
         self._wrench.publish_raw(wrench)
-        if self._clock_pub is None:
-            self._recorder.write_period(self._period_topics, stamp_ns, states, wrench)
-            return
-        clock = self._clk.encode(stamp_ns)
-        self._clock_pub.publish(clock)
-        self._recorder.write_period(self._period_topics, stamp_ns, states, wrench, clock)
+        topics = self._period_topics
+        data = [states, wrench]
+        if self._clock_pub is not None:
+            clock = self._clk.encode(stamp_ns)
+            self._clock_pub.publish(clock)
+            data.append(clock)
+        if rig:
+            names = []
+            for key, payload in rig:
+                name, handle = self._rig[key]
+                handle.publish_raw(payload)
+                names.append(name)
+                data.append(payload)
+            topics = topics + tuple(names)
+        self._recorder.write_period(topics, stamp_ns, *data)
 
     def clock(self, stamp_ns: int) -> None:
         """Publish and record /clock at ``stamp_ns`` (when the node is the time source)."""
@@ -82,9 +96,9 @@ class PeriodOutputs:
         self._clock_pub.publish(data)
         self._recorder.write(self._clock_name, stamp_ns, data)
 
-    def subscriber_count(self) -> int:
-        """Subscribers matched with gear_states."""
-        return self._states_pub.get_subscription_count()
+    def subscriber_count(self, key: str = 'gear_states') -> int:
+        """Subscribers matched with gear_states (or with the output of topic key ``key``)."""
+        return self._publishers[key].get_subscription_count()
 
     def wait_acked(self, timeout) -> None:
         """Wait until the reliable subscribers acknowledged everything published."""

@@ -14,6 +14,27 @@ import math
 from typing import Any, Dict
 
 from shimmy_ros.core.errors import brief, InputError
+from shimmy_ros.core.run.settings import NodeParam
+
+#: The parameters of the ``shimmy_damper`` node (declared by it; checked by the launch test).
+DAMPER_PARAMS = [
+    NodeParam('gain_nm_s_per_rad', 10.0, 'velocity-feedback gain K: M_a = -K r, N m s/rad',
+              read_only=False, limits=(0.0, 1e6)),
+    NodeParam('torque_limit_nm', 50.0, 'largest moment commanded, N m', read_only=False,
+              limits=(1e-6, 1e6)),
+    NodeParam('input_topic', 'sensors/imu', 'the topic of the measured yaw rate'),
+    NodeParam('input_type', 'imu', "'imu': angular_velocity.z of a sensor_msgs/Imu; "
+              "'joint_state': the velocity of input_joint in a sensor_msgs/JointState",
+              choices=('imu', 'joint_state')),
+    NodeParam('input_joint', 'psi', 'joint_state input: the joint whose velocity is the yaw '
+              'rate'),
+    NodeParam('command_topic', 'actuator/command', 'where the moment commands go '
+              '(geometry_msgs/WrenchStamped, torque.z)'),
+    NodeParam('command_frame', 'nose_gear_strut', 'frame_id of the commands (z along the '
+              'strut axis)'),
+    NodeParam('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s',
+              limits=(0.05, 3600.0)),
+]
 
 
 @dataclasses.dataclass(frozen=True)

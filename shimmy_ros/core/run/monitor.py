@@ -7,7 +7,8 @@ What raises the level, and what does not:
   jumped), the real-time factor of the window is off by more than its tolerance, an input
   flood (messages dropped because more arrived than a tick takes), an external velocity
   older than ``velocity_timeout_s`` while it is the source, a failed recording, a growing
-  shimmy, and a gear at rest in an unstable equilibrium.
+  shimmy, a gear at rest in an unstable equilibrium, an actuator command that timed out
+  (zero moment applied) and lockstep waits for a command that timed out.
 * Not raised: late ticks that caught up (normal jitter: counted and shown, with the
   lateness percentiles and the largest publication gap), a stale velocity once the node's
   own source is back, a pause.
@@ -15,7 +16,7 @@ What raises the level, and what does not:
 
 import dataclasses
 import math
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 from shimmy_ros.core.run.pacing import Pacer, rtf_tolerance, WindowFigures
 from shimmy_ros.core.run.session import GearSession
@@ -44,6 +45,8 @@ class RunReport:
     first_state_s: Optional[float] = None
     started: bool = True
     analysis_ready: bool = True     # False while the stability analysis is being compiled
+    rig_values: Dict[str, Any] = dataclasses.field(default_factory=dict)
+    rig_problems: List[str] = dataclasses.field(default_factory=list)
 
 
 def _ms(seconds: float) -> float:
@@ -123,6 +126,7 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
     }
     for kind, count in sorted(rejections.items()):
         values[f'rejected.{kind}'] = count
+    values.update(report.rig_values)
     floods = []
     for name, figures in report.inputs.items():
         for key in ('taken_hz', 'offered_hz', 'dropped', 'full_ticks'):
@@ -145,6 +149,7 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
         problems.append(f'real-time factor {t.real_time_factor:.3f} (tolerance '
                         f'{tolerance:.3f})')
     problems.extend(floods)
+    problems.extend(report.rig_problems)
     if stale:
         problems.append(f'velocity stale ({report.velocity_age_s:.2f} s old, held)')
     if report.recording.startswith('failed'):

@@ -7,7 +7,8 @@ moment applied over the period's last step) and the sensor messages that are due
 an offline run and a replay call the same methods, so their messages are the same bytes.
 """
 
-from typing import Any, Dict, List, Optional, Tuple
+import collections
+from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -16,6 +17,7 @@ from shimmy_ros.core.control.sensors import SensorSuite
 from shimmy_ros.core.errors import InputError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
+from shimmy_ros.core.run.pacing import _Ring
 
 
 class Rig:
@@ -87,3 +89,114 @@ class Rig:
             if not isinstance(value, dict):
                 raise InputError(f'rig snapshot has no {key} mapping', 'snapshot')
             part.restore(value)
+
+
+class LoopLatency:
+    """Loop latency of a controller in the loop: a sample out -> the command answering it.
+
+    :meth:`sent` notes when a sample went out (steady and system clock, keyed by its stamp;
+    the latest :data:`KEEP` are kept); :meth:`answered` takes a command's stamp with the
+    time the middleware received it (system clock, when known) and the steady time it was
+    applied, and keeps both latencies: ``round_trip`` (sample out -> command received) and
+    ``applied`` (sample out -> command taken for the next period). Commands for unknown
+    stamps are counted, not timed.
+    """
+
+    KEEP = 1024
+
+    def __init__(self, history: int = 60_000):
+        self._sent: Dict[int, Tuple[int, int]] = {}
+        self._order: Deque[int] = collections.deque()
+        self.applied = _Ring(history)
+        self.round_trip = _Ring(history)
+        self.answered_count = 0
+        self.unmatched = 0
+        self._window = (0, 0)
+
+    def sent(self, stamp_ns: int, steady_ns: int, system_ns: int) -> None:
+        """A sample stamped ``stamp_ns`` went out at these times (steady, system clock)."""
+        if stamp_ns not in self._sent:
+            self._order.append(stamp_ns)
+            if len(self._order) > self.KEEP:
+                self._sent.pop(self._order.popleft(), None)
+        self._sent[stamp_ns] = (steady_ns, system_ns)
+
+    def answered(self, stamp_ns: int, received_system_ns: Optional[int],
+                 applied_steady_ns: int) -> None:
+        """The command answering the sample ``stamp_ns`` arrived, and is applied now."""
+        sent = self._sent.get(stamp_ns)
+        if sent is None:
+            self.unmatched += 1
+            return
+        self.answered_count += 1
+        self.applied.add((applied_steady_ns - sent[0]) * 1e-9)
+        if received_system_ns is not None:
+            self.round_trip.add(max(0, received_system_ns - sent[1]) * 1e-9)
+
+    def window(self) -> Dict[str, float]:
+        """p50/p99/max of both latencies since the last call, ms, and the count."""
+        applied0, round0 = self._window
+        self._window = (self.applied.count, self.round_trip.count)
+        figures: Dict[str, float] = {'answered': self.applied.count - applied0}
+        for name, ring, since in (('applied', self.applied, applied0),
+                                  ('round_trip', self.round_trip, round0)):
+            for key, value in ring.percentiles(since).items():
+                figures[f'{name}_{key}_ms'] = 1e3 * value
+        return figures
+
+
+def output_keys(settings: Dict[str, Any]) -> Tuple[str, ...]:
+    """Topic keys of what the rig of these run settings publishes."""
+    return tuple(key for key, name in (('actuator_applied', 'actuator.enabled'),
+                                       ('imu', 'sensors.imu.enabled'),
+                                       ('yaw_encoder', 'sensors.encoder.enabled'))
+                 if settings[name])
+
+
+def rig_status(session, latency: Optional[Dict[str, float]],
+               lockstep: Optional[Dict[str, Any]]) -> Tuple[Dict[str, Any], List[str]]:
+    """(values, problems) of the rig for the run's diagnostics.
+
+    A problem: the actuator's command timed out (zero moment applied), or lockstep waits
+    that timed out in the window.
+    """
+    rig = session.rig
+    values: Dict[str, Any] = {}
+    problems: List[str] = []
+    if rig is None:
+        return values, problems
+    step = session.sim.steps
+    actuator = rig.actuator
+    if actuator is not None:
+        age = actuator.command_age_s(step)
+        stale = actuator.stale(step)
+        values.update({
+            'actuator.command_nm': 'none' if actuator.command_nm is None
+            else actuator.command_nm,
+            'actuator.applied_nm': actuator.applied_nm,
+            'actuator.command_age_s': 'never' if age is None else age,
+            'actuator.stale': stale,
+            'actuator.commands_accepted': actuator.accepted,
+            'actuator.stale_drops': actuator.stale_drops,
+            'actuator.timeout_s': actuator.limits.timeout_s,
+        })
+        if stale and actuator.accepted:
+            problems.append(f'actuator command stale ({age:.3f} s old, timeout '
+                            f'{actuator.limits.timeout_s:g} s): zero moment applied')
+    if latency is not None:
+        for key, value in latency.items():
+            values[f'loop.{key}'] = value
+    if lockstep is not None:
+        for key, value in lockstep.items():
+            values[f'lockstep.{key}'] = value
+        if lockstep.get('timeouts_window'):
+            problems.append(f'lockstep: {lockstep["timeouts_window"]} waits for a command '
+                            f'timed out')
+    sensors = rig.sensors
+    if sensors is not None:
+        for key, count in sensors.samples.items():
+            if key in sensors.keys():
+                values[f'sensors.{key}.samples'] = count
+        for key, value in sensors.covariances().items():
+            values[f'sensors.imu.{key}'] = value
+    return values, problems

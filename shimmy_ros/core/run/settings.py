@@ -93,11 +93,13 @@ NODE_PARAMS = [
     NodeParam('actuator.max_command_nm', 1e4, 'commands beyond this magnitude are rejected '
               '(commands between max_torque_nm and it are saturated), N m',
               limits=(1e-6, 1e9)),
+    NodeParam('actuator.command_answers', 'imu', 'the published message whose stamp a '
+              'command carries (header.stamp): loop latency is measured from it, and in '
+              'lockstep the node waits for the answer to it',
+              choices=('imu', 'yaw_encoder', 'gear_states')),
     NodeParam('actuator.lockstep', False, 'as fast as possible: after each period that '
-              'publishes the sample named by actuator.lockstep_sample, wait for the command '
-              'answering it (stamped with its stamp): a deterministic co-simulation'),
-    NodeParam('actuator.lockstep_sample', 'imu', 'the published message whose stamp a '
-              'command answers in lockstep', choices=('imu', 'yaw_encoder', 'gear_states')),
+              'publishes the message named by actuator.command_answers, wait for the command '
+              'answering it: a deterministic co-simulation'),
     NodeParam('actuator.lockstep_timeout_s', 1.0, 'lockstep: wait at most this long (wall '
               'time) for a command, then go on without it (counted, logged, an event), s',
               limits=(0.001, 3600.0)),

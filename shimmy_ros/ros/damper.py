@@ -1,0 +1,234 @@
+"""shimmy_damper: an active shimmy damper as a ROS 2 node of its own, like a rig's controller.
+
+It reads the measured yaw rate (``input_topic``: a ``sensor_msgs/Imu``'s angular_velocity.z,
+or a joint's velocity in a ``sensor_msgs/JointState``), and answers every measurement with
+a moment command M_a = -K r, saturated at ``torque_limit_nm``, on ``command_topic``
+(``geometry_msgs/WrenchStamped``, torque.z about the strut axis, in ``command_frame``)
+whose header.stamp is the stamp of the measurement it answers: gear_sim matches the two to
+measure the loop latency and, in lockstep, to know its command has come. The control law is
+the core's :class:`~shimmy_ros.core.control.damper.YawRateDamper` (a pure function of the
+sample, so the pair is deterministic in lockstep).
+
+QoS: the input is taken reliable, depth 10 (gear_sim publishes its sensors reliable; a
+best-effort publisher would not reach it), the commands go out reliable, depth 10 (what
+gear_sim's actuator input asks for). A measurement that is not finite is rejected
+(counted by kind, logged once and then summarised) and answered with a zero command, the
+safe one; a malformed message cannot be answered and is only counted. ``gain_nm_s_per_rad``
+and ``torque_limit_nm`` can change at run time. /diagnostics about once a second: inputs,
+commands, rejections, the last command, the input's age, compute time and CPU.
+SIGINT/SIGTERM end it with exit status 0; parameters that do not allow a start exit 2.
+"""
+
+import signal
+import sys
+import time
+from typing import Any, Dict, Optional
+
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+from shimmy_ros import __version__
+from shimmy_ros.core.control.damper import DAMPER_PARAMS, YawRateDamper
+from shimmy_ros.core.errors import InputError, ShimmyError
+from shimmy_ros.core.formats import fixed_layout as fl
+from shimmy_ros.core.formats import messages as msgs
+from shimmy_ros.core.formats.cdr import MessageLibrary
+from shimmy_ros.core.formats.inputs import joint_velocity_from_cdr, yaw_rate_from_imu_cdr
+from shimmy_ros.core.run.inputs import RejectionLog
+from shimmy_ros.core.run.pacing import _Ring
+from shimmy_ros.ros import node_params
+from shimmy_ros.ros.interfaces import message_class, to_qos
+from shimmy_ros.ros.node_params import StartupError
+
+EXIT_OK, EXIT_STARTUP = 0, 2
+STATUS_SUFFIX = ': damper'
+
+
+class DamperNode(Node):
+    """The shimmy_damper node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('shimmy_damper', **kwargs)
+        self.log = self.get_logger()
+        self.p = node_params.declare_node_params(self, DAMPER_PARAMS)
+        for name, value in node_params.ignored_overrides(self).items():
+            self.log.warning(f'ignored parameter {name} = {value!r}: shimmy_damper has no '
+                             f'such parameter')
+        try:
+            self.damper = YawRateDamper.from_settings(self.p)
+        except ShimmyError as exc:
+            raise StartupError(str(exc)) from None
+        joint = self.p['input_joint']
+        if self.p['input_type'] == 'imu':
+            self._read = yaw_rate_from_imu_cdr
+            in_type = msgs.IMU
+        else:
+            self._read = lambda data: joint_velocity_from_cdr(data, joint)
+            in_type = msgs.JOINT_STATE
+        self._encoder = fl.WrenchEncoder(self.p['command_frame'])
+        self._zero = (0.0, 0.0, 0.0)
+        self.publisher = self.create_publisher(message_class(msgs.WRENCH_STAMPED),
+                                               self.p['command_topic'], to_qos(msgs.STREAM))
+        self._publish = self.publisher.handle.publish_raw
+        self.create_subscription(message_class(in_type), self.p['input_topic'], self._on_input,
+                                 to_qos(msgs.STREAM), raw=True)
+        self._diagnostics = self.create_publisher(message_class(msgs.DIAGNOSTIC_ARRAY),
+                                                  '/diagnostics', to_qos(msgs.STREAM))
+        self._codec = MessageLibrary().codec(msgs.DIAGNOSTIC_ARRAY)
+        self.rejections: Dict[str, int] = {}
+        self.rejection_log = RejectionLog(self.log.warning)
+        self.received = 0
+        self.commands = 0
+        self.last_command_nm: Optional[float] = None
+        self._last_input_ns: Optional[int] = None
+        self._compute = _Ring(4096)
+        self._compute_since = 0
+        self._window = (time.monotonic(), time.process_time(), 0)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.log.info(f'shimmy_ros {__version__}: shimmy damper M_a = -K r, K = '
+                      f'{self.damper.gain_nm_s_per_rad:g} N m s/rad, limit '
+                      f'{self.damper.torque_limit_nm:g} N m; reads {self.p["input_type"]} on '
+                      f'{self._resolved(self.p["input_topic"])}, commands on '
+                      f'{self.publisher.topic_name}')
+
+    def _resolved(self, topic: str) -> str:
+        return self.resolve_topic_name(topic)
+
+    # the loop ------------------------------------------------------------------------------
+
+    def _on_input(self, data: bytes) -> None:
+        start = time.perf_counter_ns()
+        self.received += 1
+        self._last_input_ns = time.monotonic_ns()
+        try:
+            stamp, rate = self._read(data)
+        except ShimmyError as exc:           # malformed: nothing to answer
+            self._reject(exc)
+            return
+        try:
+            torque = self.damper.command(rate)
+        except InputError as exc:            # not finite: answered with the safe command
+            self._reject(exc)
+            torque = 0.0
+        self._publish(bytes(self._encoder.encode_into(stamp, self._zero,
+                                                      (0.0, 0.0, torque))))
+        self.commands += 1
+        self.last_command_nm = torque
+        self._compute.add((time.perf_counter_ns() - start) * 1e-9)
+
+    def _reject(self, exc: ShimmyError) -> None:
+        kind = exc.kind or type(exc).__name__
+        self.rejections[kind] = self.rejections.get(kind, 0) + 1
+        self.rejection_log.rejected('measurement', kind, str(exc))
+
+    # parameters ----------------------------------------------------------------------------
+
+    def _changed(self, parameters) -> Dict[str, Any]:
+        values = dict(self.p)
+        values.update({p.name: p.value for p in parameters if p.name in values})
+        return values
+
+    def _validate(self, parameters) -> SetParametersResult:
+        try:
+            YawRateDamper.from_settings(self._changed(parameters))
+        except ShimmyError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters) -> None:
+        self.p = self._changed(parameters)
+        self.damper = YawRateDamper.from_settings(self.p)
+        self.log.info(f'damper K = {self.damper.gain_nm_s_per_rad:g} N m s/rad, limit '
+                      f'{self.damper.torque_limit_nm:g} N m')
+
+    # diagnostics ---------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        wall, cpu = time.monotonic(), time.process_time()
+        wall0, cpu0, received0 = self._window
+        self._window = (wall, cpu, self.received)
+        span = max(wall - wall0, 1e-9)
+        compute = self._compute.percentiles(self._compute_since)
+        self._compute_since = self._compute.count
+        age = (None if self._last_input_ns is None
+               else (time.monotonic_ns() - self._last_input_ns) * 1e-9)
+        values = {
+            'gain_nm_s_per_rad': self.damper.gain_nm_s_per_rad,
+            'torque_limit_nm': self.damper.torque_limit_nm,
+            'input_topic': self._resolved(self.p['input_topic']),
+            'inputs_received': self.received,
+            'input_rate_hz': (self.received - received0) / span,
+            'input_age_s': 'never' if age is None else age,
+            'commands_published': self.commands,
+            'last_command_nm': 'none' if self.last_command_nm is None else self.last_command_nm,
+            'compute_p50_ms': 1e3 * compute['p50'],
+            'compute_p99_ms': 1e3 * compute['p99'],
+            'compute_max_ms': 1e3 * compute['max'],
+            'cpu_share_of_one_core': (cpu - cpu0) / span,
+            'rejected_total': sum(self.rejections.values()),
+        }
+        for kind, count in sorted(self.rejections.items()):
+            values[f'rejected.{kind}'] = count
+        if self.received == 0:
+            level, text = 'WARN', f'no measurement yet on {values["input_topic"]}'
+        elif self.rejections:
+            level, text = 'WARN', f'{values["rejected_total"]} measurements rejected'
+        else:
+            level, text = 'OK', f'{self.commands} commands, last {self.last_command_nm:+.3g} N m'
+        status = (level, self.get_fully_qualified_name() + STATUS_SUFFIX, text, values)
+        message = msgs.diagnostics(self.get_clock().now().nanoseconds, [status])
+        self._diagnostics.publish(self._codec.encode(message))
+        self.rejection_log.flush()
+
+
+def main(args=None) -> int:
+    """Entry point of ``shimmy_damper`` (``ros2 run shimmy_ros shimmy_damper``).
+
+    SIGINT and SIGTERM end it with exit status 0 (between callbacks); parameters that do not
+    allow a start: one line, exit status 2.
+    """
+    logger = rclpy.logging.get_logger('shimmy_damper')
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:            # malformed --ros-args: rcl says what it could not parse
+        logger.fatal(f'cannot start: {str(exc).splitlines()[0][:300]}')
+        return EXIT_STARTUP
+    done = Future()
+
+    def on_signal(signum, frame):
+        if not done.done():
+            done.set_result(signum)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_signal)
+    node = None
+    code = EXIT_OK
+    try:
+        node = DamperNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # EventsExecutor (rclpy 7.1.6): spin only with a finite timeout (see gear_sim)
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ShimmyError as exc:
+        logger.fatal(f'cannot start: {exc}')
+        code = EXIT_STARTUP
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
