@@ -137,7 +137,7 @@ def test_the_compiled_period_step_gives_the_integrators_bits():
     """GearSession's one-call period step against Simulator.advance_schedule + rhs."""
     import numpy as np
     from shimmy_ros.core.physics import model, runway
-    from shimmy_ros.core.physics.integrate import Simulator
+    from shimmy_ros.core.physics.integrate import sample_profile, Simulator
     params = load_parameters()
     profile = runway.cosine_bump(0.02, 1.0, 5.0)
     schedule = SpeedSchedule('ramp', 0.0, 5.0, 8.0, 40.0)
@@ -148,7 +148,9 @@ def test_the_compiled_period_step_gives_the_integrators_bits():
         sample = session.run_period()
         speeds = schedule.speeds(sim.time_s, sim.dt_s, 5)
         sim.advance_schedule(speeds, record_every=5)
-        rates = model.rhs(sim.state, float(speeds[-1]), 0.0, 0.0, sim._coefficients)
+        v = float(speeds[-1])
+        q, slope = sample_profile(profile.distance_m, profile.elevation_m, sim.distance_m)
+        rates = model.rhs(sim.state, v, q, v * slope, sim._coefficients)   # runway included
         assert np.array_equal(sample.state, sim.state) and np.array_equal(sample.rates, rates)
         assert np.array_equal(sample.outputs, sim.last_outputs)
         assert sample.distance_m == sim.distance_m

@@ -27,12 +27,14 @@ mode, and a replay repeats it.
 import collections
 import dataclasses
 import math
+import struct
 from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from shimmy_ros.core.errors import brief, InputError
 from shimmy_ros.core.formats import fixed_layout as fl
+from shimmy_ros.core.formats.cdr import CdrError
 from shimmy_ros.core.formats import messages as msgs
 
 #: Variance given to the IMU axes the rig does not measure ((rad/s)^2, (m/s^2)^2).
@@ -42,6 +44,36 @@ GYRO_STREAM = 1
 ACCEL_STREAM = 2
 #: Joint name of the encoder's JointState (the joint of gear_states it measures).
 ENCODER_JOINT = 'psi'
+
+
+class _OneMessage:
+    """One fixed-layout message at a time: constants written once, then a stamp and numbers.
+
+    ``constant``: {field: one row of values}; ``variable``: the (field, element) of each
+    number :meth:`encode` writes, in order. The bytes equal Layout.encode_many's.
+    """
+
+    def __init__(self, layout: fl.Layout, constant: Dict[str, np.ndarray],
+                 variable: List[Tuple[str, int]]):
+        columns = {name: np.zeros((1,) + shape) for name, (_, _, shape) in
+                   layout.fields.items() if name not in ('sec', 'nanosec')}
+        columns.update(constant)
+        self._buffer = bytearray(layout.encode_many(stamp_ns=np.zeros(1, dtype=np.int64),
+                                                    **columns).tobytes())
+        self._offsets = [layout.fields[name][0] + 8 * element for name, element in variable]
+        self._stamp = struct.Struct('<iI')
+        self._double = struct.Struct('<d')
+
+    def encode(self, stamp_ns: int, *numbers: float) -> bytes:
+        sec, nanosec = divmod(int(stamp_ns), fl.NS_PER_S)
+        try:
+            self._stamp.pack_into(self._buffer, 4, sec, nanosec)
+        except struct.error:
+            raise CdrError(f'stamp {stamp_ns} ns does not fit builtin_interfaces/Time '
+                           f'(int32 seconds)') from None
+        for offset, value in zip(self._offsets, numbers):
+            self._double.pack_into(self._buffer, offset, value)
+        return bytes(self._buffer)
 
 
 class NoiseStream:
@@ -67,6 +99,11 @@ class NoiseStream:
             block = np.random.Generator(np.random.PCG64(sequence)).standard_normal(self.BLOCK)
             self._blocks[b] = block
         return block
+
+    def normal(self, index: int) -> float:
+        """The draw at one sample index."""
+        b, i = divmod(int(index), self.BLOCK)
+        return float(self._block(b)[i])
 
     def normals(self, indices: np.ndarray) -> np.ndarray:
         """The draws at these sample indices (non-negative integers)."""
@@ -205,8 +242,12 @@ class SensorSuite:
             self.gyro_sd = sample_sd(imu.gyro_noise_density, imu.timing, period_s)
             self.accel_sd = sample_sd(imu.accel_noise_density, imu.timing, period_s)
             self._imu_constant = self._imu_numbers()
+            self._imu_one = _OneMessage(self._imu_layout, self._imu_constant_columns(),
+                                        [('angular_velocity', 2), ('linear_acceleration', 1)])
         if encoder is not None:
             self._encoder_layout = fl.joint_state_layout(msgs.GEAR_FRAME, (ENCODER_JOINT,))
+            self._encoder_one = _OneMessage(self._encoder_layout, {},
+                                            [('position', 0), ('velocity', 0)])
 
     @classmethod
     def from_settings(cls, settings: Dict[str, Any], period_s: float) -> 'SensorSuite':
@@ -238,6 +279,12 @@ class SensorSuite:
         numbers[28:37] = np.diag([UNMEASURED_VARIANCE, accel_var, UNMEASURED_VARIANCE]).ravel()
         return numbers
 
+    def _imu_constant_columns(self) -> Dict[str, np.ndarray]:
+        c = self._imu_constant
+        return {'orientation': c[None, 0:4], 'orientation_covariance': c[None, 4:13],
+                'angular_velocity_covariance': c[None, 16:25],
+                'linear_acceleration_covariance': c[None, 28:37]}
+
     def covariances(self) -> Dict[str, float]:
         """Variances of the measured channels (as the IMU messages carry them)."""
         if self.imu is None:
@@ -263,16 +310,54 @@ class SensorSuite:
             new.extend(self._imu(periods, stamps_ns, psi_dot, axle_acceleration))
         if self.encoder is not None:
             new.extend(self._encoder(periods, stamps_ns, psi))
+        return [(key, int(np.searchsorted(periods, due)), data)
+                for due, key, data in self._emit(new, int(periods[-1]))]
+
+    def after_period(self, period: int, stamp_ns: int, psi: float, psi_dot: float,
+                     axle_acceleration: float) -> List[Tuple[str, bytes]]:
+        """:meth:`after_periods` for one period, without arrays (the same bytes, faster).
+
+        Returns (key, data) of the messages that go out at the end of this period.
+        """
+        new: List[Tuple[int, str, bytes]] = []
+        imu = self.imu
+        if imu is not None and period % imu.timing.every_periods == 0:
+            index = period // imu.timing.every_periods
+            gyro = (psi_dot + imu.gyro_bias_rad_s) + self.gyro_sd * self._gyro.normal(index)
+            lateral = (axle_acceleration + imu.accel_bias_m_s2) \
+                + self.accel_sd * self._accel.normal(index)
+            self.samples['imu'] += 1
+            new.append((period + imu.timing.latency_periods, 'imu',
+                        self._imu_one.encode(stamp_ns, gyro, lateral)))
+        encoder = self.encoder
+        if encoder is not None and period % encoder.timing.every_periods == 0:
+            res = encoder.resolution_rad
+            counts = float(round(psi / res))
+            previous = counts if self._last_counts is None else self._last_counts
+            self._last_counts = counts
+            interval = encoder.timing.every_periods * self.period_s
+            self.samples['yaw_encoder'] += 1
+            new.append((period + encoder.timing.latency_periods, 'yaw_encoder',
+                        self._encoder_one.encode(stamp_ns, counts * res,
+                                                 (counts - previous) * res / interval)))
+        if not new and not self._pending:
+            return []
+        return [(key, data) for _, key, data in self._emit(new, period)]
+
+    def _emit(self, new: List[Tuple[int, str, bytes]], last: int
+              ) -> List[Tuple[int, str, bytes]]:
+        """Queue new messages by the period they go out in; take those due by ``last``."""
         pending = self._pending
         if new:
-            merged = sorted(list(pending) + new, key=lambda item: item[0])
-            pending.clear()
-            pending.extend(merged)
+            if pending:
+                merged = sorted(list(pending) + new, key=lambda item: item[0])
+                pending.clear()
+                pending.extend(merged)
+            else:
+                pending.extend(sorted(new, key=lambda item: item[0]))
         out = []
-        last = int(periods[-1])
         while pending and pending[0][0] <= last:
-            due, key, data = pending.popleft()
-            out.append((key, int(np.searchsorted(periods, due)), data))
+            out.append(pending.popleft())
         return out
 
     def _due(self, periods: np.ndarray, timing: SensorTiming) -> np.ndarray:
@@ -293,16 +378,12 @@ class SensorSuite:
         angular[:, 2] = gyro
         linear = np.zeros((k, 3))
         linear[:, 1] = lateral
-        c = self._imu_constant
         layout = self._imu_layout
-        encoded = layout.encode_many(
-            stamp_ns=np.asarray(stamps_ns, dtype=np.int64)[rows],
-            orientation=np.broadcast_to(c[0:4], (k, 4)),
-            orientation_covariance=np.broadcast_to(c[4:13], (k, 9)),
-            angular_velocity=angular,
-            angular_velocity_covariance=np.broadcast_to(c[16:25], (k, 9)),
-            linear_acceleration=linear,
-            linear_acceleration_covariance=np.broadcast_to(c[28:37], (k, 9)))
+        constant = {name: np.broadcast_to(value, (k, value.shape[1]))
+                    for name, value in self._imu_constant_columns().items()}
+        encoded = layout.encode_many(stamp_ns=np.asarray(stamps_ns, dtype=np.int64)[rows],
+                                     angular_velocity=angular, linear_acceleration=linear,
+                                     **constant)
         self.samples['imu'] += k
         return [(int(p) + spec.timing.latency_periods, 'imu', data)
                 for p, data in zip(periods[rows], layout.messages(encoded))]

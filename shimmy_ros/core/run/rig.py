@@ -27,6 +27,8 @@ class Rig:
         self.actuator = actuator
         self.sensors = sensors
         self._applied = fl.wrench_layout(msgs.STRUT_FRAME) if actuator is not None else None
+        self._applied_one = fl.WrenchEncoder(msgs.STRUT_FRAME) if actuator is not None else None
+        self._zero = (0.0, 0.0, 0.0)
 
     @classmethod
     def from_settings(cls, settings: Dict[str, Any], dt_s: float,
@@ -67,6 +69,19 @@ class Rig:
             out.extend(self.sensors.after_periods(periods, stamps_ns, psi, psi_dot,
                                                   axle_acceleration))
             out.sort(key=lambda item: item[1])        # stable: applied first in its period
+        return out
+
+    def period_messages(self, period: int, stamp_ns: int, psi: float, psi_dot: float,
+                        axle_acceleration: float, applied_nm: float
+                        ) -> List[Tuple[str, bytes]]:
+        """:meth:`messages` of one period (scalars; the same bytes, without arrays)."""
+        out: List[Tuple[str, bytes]] = []
+        if self._applied_one is not None:
+            out.append(('actuator_applied', self._applied_one.encode(
+                stamp_ns, self._zero, (0.0, 0.0, applied_nm))))
+        if self.sensors is not None:
+            out.extend(self.sensors.after_period(period, stamp_ns, psi, psi_dot,
+                                                 axle_acceleration))
         return out
 
     def snapshot(self) -> Dict[str, Any]:

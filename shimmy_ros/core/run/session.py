@@ -379,12 +379,10 @@ class GearSession:
         if self.rig is None:
             return []
         v = self._values
-        period = np.array([self.sim.steps // self.steps_per_period], dtype=np.int64)
-        items = self.rig.messages(period, np.array([stamp_ns], dtype=np.int64),
-                                  v[stepper.POSITION][:1], v[stepper.VELOCITY][:1],
-                                  v[stepper.AXLE_ACCELERATION:stepper.AXLE_ACCELERATION + 1],
-                                  v[stepper.APPLIED_MOMENT:stepper.APPLIED_MOMENT + 1])
-        return [(key, data) for key, _, data in items]
+        return self.rig.period_messages(self.sim.steps // self.steps_per_period, stamp_ns,
+                                        float(v[0]), float(v[6]),
+                                        float(v[stepper.AXLE_ACCELERATION]),
+                                        float(v[stepper.APPLIED_MOMENT]))
 
     # monitoring --------------------------------------------------------------------------
 
