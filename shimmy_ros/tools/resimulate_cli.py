@@ -1,8 +1,9 @@
 """shimmy_resimulate: re-run a recorded run's inputs through the model, into a new run file.
 
-With unchanged parameters the new file's gear_states and tire_wrench equal the recording's,
-byte for byte; with ``--set`` overrides it shows what another gear would have done under the
-same velocity, runway and events.
+With unchanged parameters the new file's gear_states and tire_wrench (and the rig's actuator
+and sensor messages) equal the recording's, byte for byte; with ``--set`` overrides it shows
+what another gear would have done under the same velocity, runway, events and actuator
+commands: a closed-loop run's recorded commands are replayed open loop.
 
 The recording is data: every metadata value is checked, and no file it names is opened. A
 run on a CSV or ``runway_profile`` runway carries the profile points itself; for an older
@@ -26,6 +27,15 @@ EPILOG = """examples:
 """
 #: The recorded channels whose payloads a re-simulation needs: its inputs.
 INPUT_TYPES = (msgs.TWIST_STAMPED, msgs.PATH, msgs.STRING)
+#: WrenchStamped channels that are the node's outputs (the others are actuator commands).
+OUTPUT_WRENCHES = ('/' + msgs.TOPICS['tire_wrench'].name,
+                   '/' + msgs.TOPICS['actuator_applied'].name)
+
+
+def keep_input(channel) -> bool:
+    """True for a channel a re-simulation replays: velocity, profile, events, commands."""
+    return channel.type_name in INPUT_TYPES or (
+        channel.type_name == msgs.WRENCH_STAMPED and not channel.topic.endswith(OUTPUT_WRENCHES))
 
 
 def build_parser():
@@ -50,8 +60,7 @@ def main(argv=None) -> int:
 
 
 def _resimulate(args) -> int:
-    run = read_run_reporting(args.run, warner(PROG),
-                             keep=lambda channel: channel.type_name in INPUT_TYPES)
+    run = read_run_reporting(args.run, warner(PROG), keep=keep_input)
     stats = {}
     path, published = resimulate(run, args.output, args.overrides, not args.quiet,
                                  args.runway_csv, stats)

@@ -9,6 +9,7 @@ import functools
 from pathlib import Path
 import sys
 
+from shimmy_ros.core.control.damper import YawRateDamper
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
@@ -16,8 +17,9 @@ from shimmy_ros.core.formats.mcap_io import new_run_path, RunWriter
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, load_parameters)
+from shimmy_ros.core.run.closed_loop import LockstepLoop
 from shimmy_ros.core.run.replay import (
-    check_setting, OFFLINE_TOPICS, Progress, run_metadata, RunEngine)
+    check_setting, offline_topics, Progress, run_metadata, RunEngine)
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.tools.common import (
@@ -29,6 +31,12 @@ EPILOG = """examples:
   shimmy_simulate --ramp 0:1:30 --duration 35                 # take-off roll through onset
   shimmy_simulate --runway iso8608:C:7 --speed 15 --set aircraft_mass_kg=1300
   shimmy_simulate --runway bump:0.03:1.0:20 --speed 10 --duration 5
+  shimmy_simulate --speed 25 --damper-gain 10 --duration 5     # closed loop: gear + damper
+  shimmy_simulate --speed 25 --damper-gain 10 --node-param sensors.imu.latency_s=0.005
+
+--damper-gain runs the lockstep closed loop of gear_sim and shimmy_damper in one process
+(the IMU and the actuator on, at the output rate): the file is the one the node pair writes
+in lockstep, and shimmy_resimulate replays its commands.
 
 The file's bytes depend only on the arguments: chunks close on simulated time (1 s) or
 size, and nothing in it comes from the wall clock.
@@ -108,8 +116,36 @@ def build_parser():
     out.add_argument('-o', '--output', type=Path, help='run file to write (must not exist)')
     out.add_argument('--out-dir', type=Path, default=Path('shimmy_runs'),
                      help='directory for a new timestamped run file (default shimmy_runs)')
+    parser.add_argument('--damper-gain', type=functools.partial(
+        _option, option='--damper-gain', lo=0.0, hi=1e6), metavar='K',
+        help='close the loop with the shimmy damper M_a = -K psi_dot (N m s/rad)')
+    parser.add_argument('--damper-limit', type=functools.partial(
+        _option, option='--damper-limit', lo=1e-6, hi=1e6), default=50.0, metavar='N_M',
+        help="the damper's torque limit, N m (default 50)")
+    parser.add_argument('--node-param', dest='node_params', action='append', default=[],
+                        metavar='NAME=VALUE', help='a gear_sim parameter of the run '
+                        '(actuator.*, sensors.*; repeatable)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     return parser
+
+
+def _node_param(node, text: str) -> None:
+    """Apply one --node-param NAME=VALUE (typed by the setting's default)."""
+    name, sep, value = text.partition('=')
+    if not sep or name not in node:
+        raise ShimmyError(f'--node-param must be NAME=VALUE with a gear_sim parameter name, '
+                          f'got {text[:100]!r}')
+    default = node[name]
+    if isinstance(default, bool):
+        if value.lower() not in ('true', 'false'):
+            raise ShimmyError(f'--node-param {name} must be true or false, got {value!r}')
+        node[name] = value.lower() == 'true'
+    elif isinstance(default, int):
+        node[name] = int(number(value, f'--node-param {name}', -2 ** 63, 2 ** 63, True))
+    elif isinstance(default, float):
+        node[name] = number(value, f'--node-param {name}', -1e300, 1e300)
+    else:
+        node[name] = value
 
 
 def main(argv=None) -> int:
@@ -131,6 +167,11 @@ def _simulate(args) -> int:
     else:
         node['velocity_source'] = 'constant'
         node['velocity.constant_m_s'] = 15.0 if args.speed is None else args.speed
+    if args.damper_gain is not None:
+        node.update({'actuator.enabled': True, 'sensors.imu.enabled': True,
+                     'sensors.imu.rate_hz': args.rate})
+    for text in args.node_params:
+        _node_param(node, text)
     if not args.duration > 0:
         say(PROG, 'error', f'--duration must be positive, got {args.duration!r} s')
         return EXIT_REFUSED
@@ -146,17 +187,33 @@ def _simulate(args) -> int:
     params = apply_overrides(load_parameters(gear_file), args.overrides)
     session = GearSession(params, SpeedSchedule.from_settings(node), runway.from_settings(node),
                           args.step, steps, args.disturbance)
+    session.configure_rig(node)
+    loop = None
+    if args.damper_gain is not None:
+        damper = YawRateDamper(args.damper_gain, args.damper_limit)
+        loop = LockstepLoop(session, damper, node['actuator.command_answers'])
     library = MessageLibrary()
     path = args.output or new_run_path(args.out_dir, PROG)
-    meta = run_metadata(session, node, 0, OFFLINE_TOPICS, 'offline',
-                        {'gear_file': str(gear_file), 'overrides': list(args.overrides)})
+    topics = offline_topics(session)
+    extra = {'gear_file': str(gear_file), 'overrides': list(args.overrides)}
+    if loop is not None:
+        extra['damper'] = {'gain_nm_s_per_rad': args.damper_gain,
+                           'torque_limit_nm': args.damper_limit}
+    meta = run_metadata(session, node, 0, topics, 'offline', extra)
     writer = RunWriter(path, meta, library, exclusive_suffix=args.output is None,
                        flush_clock='log')
     n = int(round(args.duration / session.period_s))
     try:
-        engine = RunEngine(session, node, 0, writer, OFFLINE_TOPICS, library)
+        engine = RunEngine(session, node, 0, writer, topics, library)
         bar = Progress(args.duration, 'simulating', not args.quiet)
-        published = engine.run(n, progress=bar)
+        if loop is None:
+            published = engine.run(n, progress=bar)
+        else:
+            loop.write, loop.clock = engine.write, True
+            published = 0
+            while published < n and not session.diverged:
+                published += loop.run(min(n - published, 1000))
+                bar.update(session.sim.time_s)
         bar.done(session.sim.time_s)
         if session.diverged:                     # the run ends there, as a batch node's does
             engine.write('events', engine.stamp_ns(), library.codec(msgs.STRING).encode(

@@ -34,8 +34,8 @@ import numpy as np
 
 from shimmy_ros.core.errors import brief, InputError
 from shimmy_ros.core.formats import fixed_layout as fl
-from shimmy_ros.core.formats.cdr import CdrError
 from shimmy_ros.core.formats import messages as msgs
+from shimmy_ros.core.formats.cdr import CdrError
 
 #: Variance given to the IMU axes the rig does not measure ((rad/s)^2, (m/s^2)^2).
 UNMEASURED_VARIANCE = 1.0e6

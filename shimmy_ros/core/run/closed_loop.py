@@ -82,6 +82,8 @@ class LockstepLoop:
         self.history = LoopHistory()
         self._states = fl.JointStateEncoder()
         self._wrench = fl.WrenchEncoder()
+        self._clock = fl.ClockEncoder()
+        self.clock = False              # also write /clock each period (as the node does)
         self._max_command = session.actuator.limits.max_command_nm
 
     def stamp_ns(self) -> int:
@@ -102,6 +104,8 @@ class LockstepLoop:
                                                        v[stepper.VELOCITY])),
                    ('tire_wrench', self._wrench.encode(stamp, v[stepper.FORCE],
                                                        v[stepper.TORQUE]))]
+            if self.clock:
+                out.append(('clock', self._clock.encode(stamp)))
             out.extend(s.rig_messages(stamp))
             if self.write is not None:
                 for key, data in out:
