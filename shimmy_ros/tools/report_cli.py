@@ -2,8 +2,10 @@
 
 Per run: speed range, peak shimmy angle, growth rate and dominant frequency of the shimmy
 mode, the speed at which oscillations start to grow, the settled limit cycle (amplitude and
-frequency) of a run that ends in sustained shimmy, and the verdict. Optionally writes a
-JSON or CSV summary, PNG plots (runs overlaid), and a comparison of two runs.
+frequency) of a run that ends in sustained shimmy, the verdict, and for a run with an
+actuator in the loop its commanded moment (peak, rms; plotted next to psi with the applied
+one). Optionally writes a JSON or CSV summary, PNG plots (runs overlaid), and a comparison
+of two runs.
 """
 
 import argparse
@@ -26,7 +28,8 @@ EPILOG = """examples:
 FIELDS = ['run', 'samples', 'duration_s', 'speed_min_m_s', 'speed_max_m_s',
           'peak_shimmy_angle_rad', 'peak_lateral_force_n', 'growth_rate_per_s', 'frequency_hz',
           'estimate_speed_m_s', 'estimate_window_s', 'onset_speed_m_s',
-          'limit_cycle_amplitude_rad', 'limit_cycle_frequency_hz', 'verdict']
+          'limit_cycle_amplitude_rad', 'limit_cycle_frequency_hz', 'verdict', 'commands',
+          'peak_command_nm', 'rms_command_nm', 'peak_applied_nm']
 
 
 def build_parser():
@@ -90,7 +93,11 @@ def _report(args) -> int:
                   f'{_fmt(r["onset_speed_m_s"], " m/s", digits=2)}'
                   + ('' if r['limit_cycle_amplitude_rad'] is None else
                      f'; limit cycle {_fmt(r["limit_cycle_amplitude_rad"], " deg", 180 / math.pi)}'
-                     f' at {_fmt(r["limit_cycle_frequency_hz"], " Hz", digits=2)}'))
+                     f' at {_fmt(r["limit_cycle_frequency_hz"], " Hz", digits=2)}')
+                  + ('' if r.get('commands') is None else
+                     f'; {r["commands"]} actuator commands, peak '
+                     f'{_fmt(r["peak_command_nm"], " N m")} (rms '
+                     f'{_fmt(r["rms_command_nm"], " N m")})'))
         if args.compare:
             c = result['comparison']
             deltas = ', '.join(f'{k[6:]} {v:+.4g}' for k, v in c.items() if k.startswith('delta_'))

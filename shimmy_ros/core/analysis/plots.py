@@ -327,20 +327,31 @@ def write_all(params: GearParameters, directory: Path) -> Dict[str, Path]:
 def write_run_plots(series, directory: Path) -> List[Path]:
     """Write PNG plots of runs (run_report.RunSeries, overlaid).
 
-    Time histories, the envelope against speed, the spectrum of psi.
+    Time histories (psi, the actuator's commanded and applied moment when the run has
+    them, speed), the envelope against speed, the spectrum of psi.
     """
     from shimmy_ros.core.analysis.run_report import envelope, spectrum
     plt = _plt()
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    rig = any(s.command_nm.size or s.applied_nm.size for s in series)
+    fig, axes = plt.subplots(3 if rig else 2, 1, figsize=(9, 8 if rig else 6), sharex=True)
+    ax1, ax2 = axes[0], axes[-1]
     for s in series:
         ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=s.name)
         ax2.plot(s.time_s, s.speed_m_s * 3.6, label=s.name)
+        if rig and s.command_nm.size:
+            axes[1].step(s.command_time_s, s.command_nm, where='post', lw=0.7,
+                         label=f'{s.name}: commanded')
+        if rig and s.applied_nm.size:
+            axes[1].plot(s.applied_time_s, s.applied_nm, lw=0.7, ls='--',
+                         label=f'{s.name}: applied')
     ax1.set_ylabel('shimmy angle psi (deg)')
+    if rig:
+        axes[1].set_ylabel('strut-axis moment (N m)')
     ax2.set_ylabel('speed (km/h)')
     ax2.set_xlabel('time (s)')
-    for ax in (ax1, ax2):
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     written = [_save(fig, directory / 'time_histories.png', 110)]

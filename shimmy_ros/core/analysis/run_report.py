@@ -3,7 +3,9 @@
 Per run: the speed range; the peak shimmy angle; growth rate and dominant frequency of the
 shimmy mode (from the peaks of psi over the final stretch at nearly constant speed, the
 same estimator as the stability tests use); the speed at which oscillations start to grow
-(the minimum of the psi envelope, when the run ends growing); and the verdict.
+(the minimum of the psi envelope, when the run ends growing); and the verdict. A run with an
+actuator in the loop (issue 10) also gives the commanded and the applied strut-axis moment
+next to psi.
 """
 
 import collections
@@ -44,6 +46,12 @@ class RunSeries:
     lateral_force_n: np.ndarray
     diverged: bool
     meta: Dict[str, Any]
+    #: actuator commands (log time from the first state, s; torque.z, N m), if any
+    command_time_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    command_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    #: the moment the actuator applied (stamp from the first state, s; N m), if recorded
+    applied_time_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    applied_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 class _Channel:
@@ -132,18 +140,26 @@ def _wrenches(channel: _Channel, batch, select: np.ndarray, codec) -> None:
     layout = fl.wrench_layout()
     fits = batch.data_length[select] == layout.size
     force = np.zeros(select.size)
+    torque = np.zeros(select.size)
+    stamps = np.zeros(select.size, dtype=np.int64)
     ok = np.zeros(select.size, dtype=bool)
     if fits.any():
         decoded, good = layout.decode_rows(batch.rows(select[fits], layout.size))
         where = np.flatnonzero(fits)
         ok[where] = good
         force[where] = decoded['force'][:, 1]
-    for k in np.flatnonzero(~ok).tolist():
+        torque[where] = decoded['torque'][:, 2]
+        stamps[where] = fl.stamps_ns(decoded)
+    for k in np.flatnonzero(~ok).tolist():       # another frame: the scalar codec
         try:
-            force[k] = codec.decode(batch.payload(int(select[k])))['wrench']['force']['y']
+            m = codec.decode(batch.payload(int(select[k])))
+            force[k] = m['wrench']['force']['y']
+            torque[k] = m['wrench']['torque']['z']
+            stamps[k] = msgs.stamp_to_ns(m['header']['stamp'])
         except ShimmyError as exc:
             channel.error = channel.error or f'a {msgs.WRENCH_STAMPED} message: {exc}'
-    channel.add(batch.log_time[select], batch.sequence[select], force=force)
+    channel.add(batch.log_time[select], batch.sequence[select], force=force, torque=torque,
+                stamp=stamps, logged=batch.log_time[select].astype(np.int64))
 
 
 def _diagnostics(channel: _Channel, batch, select: np.ndarray, codec) -> None:
@@ -168,14 +184,17 @@ def _events(channel: _Channel, batch, select: np.ndarray, codec) -> None:
     channel.add(batch.log_time[select], batch.sequence[select])
 
 
-def _choose(channels: Dict[int, _Channel], topics: Any, key: str) -> Optional[_Channel]:
-    """The channel of a role: the metadata's topic, else the first of the role's type."""
+def _choose(channels: Dict[int, _Channel], topics: Any, key: str,
+            by_type: bool = True) -> Optional[_Channel]:
+    """The channel of a role: the metadata's topic, else (``by_type``) the first of its type."""
     by_topic: Dict[str, _Channel] = {}
     for channel in channels.values():
         by_topic.setdefault(channel.topic, channel)
     if isinstance(topics, dict) and isinstance(topics.get(key), str) and \
             topics[key] in by_topic:
         return by_topic[topics[key]]
+    if not by_type:
+        return None
     for channel in by_topic.values():              # a file from elsewhere: match the type
         if channel.type_name == msgs.TOPICS[key].type_name:
             return channel
@@ -260,11 +279,21 @@ def load_series(path: Path, library: Optional[MessageLibrary] = None,
         channel = _choose(channels, topics, key)
         if channel is not None:
             diverged = diverged or channel.diverged
+    t0 = int(columns['stamp'][0]) if t.size else 0
     if t.size:
         t = t - t[0]
     n = min(force.size, t.size)
+    rig = {}
+    for key, time_column in (('actuator_command', 'logged'), ('actuator_applied', 'stamp')):
+        channel = _choose(channels, topics, key, by_type=False)
+        if channel is not None and channel.count and not channel.error:
+            cols = channel.sorted_columns()
+            rig[key] = ((cols[time_column] - t0) * 1e-9, cols['torque'])
+    empty = (np.zeros(0), np.zeros(0))
+    command, applied = rig.get('actuator_command', empty), rig.get('actuator_applied', empty)
     return RunSeries(Path(path).name, t, columns['psi'], columns['delta'], speed,
-                     force[:n] if n else np.zeros(0), bool(diverged), meta)
+                     force[:n] if n else np.zeros(0), bool(diverged), meta,
+                     command[0], command[1], applied[0], applied[1])
 
 
 def envelope(time_s: np.ndarray, signal: np.ndarray):
@@ -273,6 +302,23 @@ def envelope(time_s: np.ndarray, signal: np.ndarray):
     y = np.abs(signal)
     idx, _ = find_peaks(y)
     return time_s[idx], y[idx]
+
+
+def onset_speed(time_s: np.ndarray, speed_m_s: np.ndarray, psi_rad: np.ndarray
+                ) -> Optional[float]:
+    """The speed where the envelope of psi stops shrinking (its minimum), m/s, or None.
+
+    In a slow speed sweep through the onset d(log envelope)/dt is the growth rate at the
+    current speed, so the envelope is smallest where the growth rate crosses zero: at the
+    critical velocity. None unless the envelope ends clearly (2x) above its minimum.
+    """
+    te, ye = envelope(time_s, psi_rad)
+    if ye.size <= 4:
+        return None
+    k = int(np.argmin(ye[1:])) + 1
+    if k < ye.size - 2 and ye[-1] > 2.0 * ye[k]:
+        return float(np.interp(te[k], time_s, speed_m_s))
+    return None
 
 
 def summarize(series: RunSeries) -> Dict[str, Any]:
@@ -304,13 +350,14 @@ def summarize(series: RunSeries) -> Dict[str, Any]:
         out.update(growth_rate_per_s=est.growth_rate_per_s, frequency_hz=est.frequency_hz,
                    estimate_speed_m_s=float(np.mean(v[start:stop])),
                    estimate_window_s=float(t[stop - 1] - t[start]))
-    # onset: where the envelope stops shrinking, in a run whose speed changes and whose
-    # envelope ends clearly above its minimum
-    te, ye = envelope(t, psi)
-    if ye.size > 4 and float(v.max() - v.min()) > tol:
-        k = int(np.argmin(ye[1:])) + 1
-        if k < ye.size - 2 and ye[-1] > 2.0 * ye[k]:
-            out['onset_speed_m_s'] = float(np.interp(te[k], t, v))
+    if float(v.max() - v.min()) > tol:
+        out['onset_speed_m_s'] = onset_speed(t, v, psi)
+    if series.command_nm.size:
+        c = series.command_nm
+        out.update(commands=int(c.size), peak_command_nm=float(np.max(np.abs(c))),
+                   rms_command_nm=float(np.sqrt(np.mean(c * c))))
+    if series.applied_nm.size:
+        out['peak_applied_nm'] = float(np.max(np.abs(series.applied_nm)))
     # a run that ends in sustained shimmy: the settled limit cycle (oscillation module)
     settled = oscillation.settled_limit_cycle(t, psi, v)
     if settled is not None:
