@@ -38,8 +38,8 @@ def _settings(**changes):
 
 
 def _limits(**changes):
-    values = dict(max_torque_nm=5.0, max_rate_nm_s=1000.0, timeout_s=0.01, delay_steps=0,
-                  max_command_nm=100.0)
+    values = {'max_torque_nm': 5.0, 'max_rate_nm_s': 1000.0, 'timeout_s': 0.01,
+              'delay_steps': 0, 'max_command_nm': 100.0}
     values.update(changes)
     return ActuatorLimits(**values)
 
@@ -85,13 +85,14 @@ def test_a_non_finite_moment_never_reaches_the_model(gear):
 
 
 def test_the_actuator_saturates_slews_and_delays_by_whole_steps():
-    act = Actuator(_limits(delay_steps=3), 1e-3)
+    act = Actuator(_limits(delay_steps=3, timeout_s=0.006), 1e-3)
     act.command(20.0, 10)                      # above the 5 N m saturation
     out = np.empty(12)
     act.fill(10, out)
-    # nothing for the 3 delay steps, then 1 N m per step (1000 N m/s x 1 ms) up to 5 N m
-    assert out.tolist() == [0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 5.0, 5.0, 0.0, 0.0]
-    assert act.stale(20) and act.stale_drops == 1    # 10 ms timeout from step 13: zero at 23?
+    # nothing for the 3 delay steps, then 1 N m per step (1000 N m/s x 1 ms) up to 5 N m,
+    # for the 6 ms the command lasts from step 13; then zero at once
+    assert out.tolist() == [0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 5.0, 0.0, 0.0, 0.0]
+    assert act.stale(19) and not act.stale(18) and act.stale_drops == 1
 
 
 def test_a_command_lasts_exactly_its_timeout_then_drops_to_zero():
@@ -163,9 +164,11 @@ def test_noise_draws_depend_only_on_seed_stream_and_index():
 
 
 def _suite(**changes):
-    settings = _settings(sensors__imu__enabled=True, sensors__encoder__enabled=True,
-                         publish_rate_hz=1000.0, sensors__imu__rate_hz=1000.0,
-                         sensors__encoder__rate_hz=1000.0, **changes)
+    values = {'sensors__imu__enabled': True, 'sensors__encoder__enabled': True,
+              'publish_rate_hz': 1000.0, 'sensors__imu__rate_hz': 1000.0,
+              'sensors__encoder__rate_hz': 1000.0}
+    values.update(changes)
+    settings = _settings(**values)
     return SensorSuite.from_settings(settings, 1e-3), settings
 
 
@@ -215,9 +218,9 @@ def test_the_encoder_quantises_psi_and_differences_its_counts():
 
 
 def test_latency_and_decimation_in_periods_and_one_period_equals_a_batch():
-    changes = dict(publish_rate_hz=1000.0, sensors__imu__rate_hz=500.0,
-                   sensors__imu__latency_s=0.003, sensors__encoder__rate_hz=250.0,
-                   sensors__encoder__latency_s=0.001, sensors__seed=11)
+    changes = {'publish_rate_hz': 1000.0, 'sensors__imu__rate_hz': 500.0,
+               'sensors__imu__latency_s': 0.003, 'sensors__encoder__rate_hz': 250.0,
+               'sensors__encoder__latency_s': 0.001, 'sensors__seed': 11}
     batch, _ = _suite(**changes)
     single, _ = _suite(**changes)
     rng = np.random.default_rng(5)
@@ -324,5 +327,5 @@ def test_the_onset_of_a_closed_loop_speed_ramp_is_the_closed_loop_critical_veloc
     t, speed, psi, _ = loop.history.arrays()
     onset = onset_speed(t, speed, psi)
     open_loop = stability.critical_velocity(gear).speed_m_s
-    assert onset == pytest.approx(critical.speed_m_s, abs=0.25)
+    assert onset == pytest.approx(critical.speed_m_s, abs=0.1)
     assert onset > open_loop + 3.0
