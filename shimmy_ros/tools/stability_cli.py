@@ -5,7 +5,10 @@ each couple on its own, a velocity sweep of the least stable mode, then the shim
 onset: the branch of limit cycles continued from the Hopf point to the top of the speed
 range (Hopf classification, folds, amplitude, frequency and stability at round speeds).
 ``--json`` prints a machine-readable result instead; ``--figures DIR`` writes PNG figures
-mirroring the paper's and the bifurcation diagram.
+mirroring the paper's and the bifurcation diagram. ``--damper-gain K`` adds the closed loop
+with the shimmy damper (M_a = -K psi_dot through the loop delay ``--loop-delay``, a Pade
+approximant): its critical velocity and sweep, so the onset a damper gives is known before
+the node pair runs.
 """
 
 import argparse
@@ -18,7 +21,7 @@ import time
 import numpy as np
 
 from shimmy_ros import __version__
-from shimmy_ros.core.analysis import limit_cycles, paper, stability
+from shimmy_ros.core.analysis import closed_loop, limit_cycles, paper, stability
 from shimmy_ros.core.errors import ConvergenceError, ShimmyError
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, field_info, field_names, load_parameters)
@@ -31,7 +34,10 @@ EPILOG = """examples:
   shimmy_stability --figures figures/               # PNGs like the paper's Figs 2-4
   shimmy_stability --set tire_law=paper_cubic       # the paper's cubic tire law
   shimmy_stability --set torsional_freeplay_rad=0.0087 --table-speeds 5:30:5
+  shimmy_stability --damper-gain 2 --loop-delay 0.0025   # with the shimmy damper in the loop
 parameter names (SI units): """
+#: The loop delay of gear_sim and shimmy_damper with their default parameters, s.
+PAIR_DELAY_S = closed_loop.pipeline_delay_s(1.0 / 200.0)
 
 
 #: Most speeds in one sweep.
@@ -78,6 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
                              'the Hopf point to the top of the range)')
     parser.add_argument('--no-limit-cycles', action='store_true',
                         help='skip the limit-cycle branch (only the linear analysis)')
+    parser.add_argument('--damper-gain', type=lambda t: number(t, '--damper-gain', 0.0, 1e6),
+                        metavar='K', help='also analyse the closed loop with the shimmy damper '
+                        'M_a = -K psi_dot, K in N m s/rad')
+    parser.add_argument('--loop-delay', type=lambda t: number(t, '--loop-delay', 0.0, 1.0),
+                        default=PAIR_DELAY_S, metavar='S',
+                        help='delay of the damper loop, s (default '
+                        f'{PAIR_DELAY_S:g}: the node pair at 200 Hz; see '
+                        'closed_loop.pipeline_delay_s)')
+    parser.add_argument('--pade-order', type=lambda t: int(number(t, '--pade-order', 1, 10,
+                                                                  integer=True)),
+                        default=closed_loop.DEFAULT_PADE_ORDER, metavar='N',
+                        help='order of the Pade approximant of the loop delay (default '
+                        f'{closed_loop.DEFAULT_PADE_ORDER})')
     parser.add_argument('--json', action='store_true', help='print a JSON result only')
     parser.add_argument('--findings', action='store_true',
                         help="also check the paper's six findings on this parameter set, "
@@ -117,6 +136,25 @@ def limit_cycle_analysis(params, max_speed, table_speeds=None):
     table = limit_cycles.cycles_at(params, branch, [float(v) for v in table_speeds])
     result['table'] = [c.to_dict() for c in table]
     return result, branch
+
+
+def analyse_closed_loop(params, loop, speeds, max_speed, open_loop: dict) -> dict:
+    """The closed-loop part of the result (JSON-ready)."""
+    rng = (stability.DEFAULT_SPEED_RANGE_M_S[0], max_speed)
+    critical = closed_loop.critical_velocity(params, loop, rng)
+    rows = []
+    for v in speeds:
+        ev = closed_loop.eigenvalues(params, float(v), loop)[0]
+        rows.append({'speed_m_s': float(v), 'real_per_s': float(ev.real),
+                     'frequency_hz': abs(float(ev.imag)) / (2 * math.pi),
+                     'verdict': _verdict(ev.real)})
+    out = {'gain_nm_s_per_rad': loop.gain_nm_s_per_rad, 'delay_s': loop.delay_s,
+           'pade_order': loop.pade_order, 'critical_velocity': critical.to_dict(),
+           'sweep': rows, 'onset_shift_m_s': None}
+    if critical.found and open_loop['speed_m_s'] is not None and \
+            not open_loop['unstable_from_start']:
+        out['onset_shift_m_s'] = critical.speed_m_s - open_loop['speed_m_s']
+    return out
 
 
 def analyse(params, speeds, max_speed):
@@ -178,6 +216,19 @@ def print_report(result: dict, out=None) -> None:
     for r in result['sweep']:
         print(f'  {r["speed_m_s"]:9.2f} {r["speed_km_h"]:6.1f} {r["real_per_s"]:8.3f} '
               f'{r["frequency_hz"]:9.2f} {r["damping_ratio"]:8.4f}  {r["verdict"]}', file=out)
+    if 'closed_loop' in result:
+        c = result['closed_loop']
+        shift = c['onset_shift_m_s']
+        print(f'closed loop, damper M_a = -K psi_dot with K = {c["gain_nm_s_per_rad"]:g} '
+              f'N m s/rad through {c["delay_s"] * 1e3:g} ms of delay (Pade order '
+              f'{c["pade_order"]}):', file=out)
+        print(f'  critical velocity              {_describe(c["critical_velocity"])}'
+              + ('' if shift is None else f' ({shift:+.3f} m/s from the open loop)'),
+              file=out)
+        print('  speed m/s   Re 1/s   freq Hz  verdict', file=out)
+        for r in c['sweep']:
+            print(f'  {r["speed_m_s"]:9.2f} {r["real_per_s"]:8.3f} {r["frequency_hz"]:9.2f}  '
+                  f'{r["verdict"]}', file=out)
     if 'limit_cycles' in result:
         print_limit_cycles(result['limit_cycles'], out)
 
@@ -230,6 +281,12 @@ def _main(args) -> int:
         result = {'package_version': __version__, 'parameter_file': str(path),
                   'overrides': list(args.overrides)}
         result.update(analyse(params, args.speeds, args.max_speed))
+        loop = None
+        if args.damper_gain is not None:
+            loop = closed_loop.DamperLoop(args.damper_gain, args.loop_delay, args.pade_order)
+            result['closed_loop'] = analyse_closed_loop(
+                params, loop, args.speeds, args.max_speed,
+                result['critical_velocity']['as_configured'])
         branch = None
         if not args.no_limit_cycles:
             result['limit_cycles'], branch = limit_cycle_analysis(
@@ -270,6 +327,10 @@ def _main(args) -> int:
                 make(params, args.figures / name)
             print(f'[{i}/{len(plots.FIGURES)}] wrote {args.figures / name} '
                   f'({time.perf_counter() - t0:.1f} s)', file=sys.stderr)
+        if loop is not None:
+            path = args.figures / 'closed_loop_critical_velocity.png'
+            plots.figure_closed_loop(params, path, loop, args.max_speed)
+            print(f'wrote {path}', file=sys.stderr)
     return 0
 
 

@@ -324,6 +324,37 @@ def write_all(params: GearParameters, directory: Path) -> Dict[str, Path]:
     return written
 
 
+def figure_closed_loop(params: GearParameters, path: Path, loop,
+                       max_speed_m_s: float = 150.0) -> None:
+    """Critical velocity against the damper gain, for the loop's delay and others.
+
+    A loop unstable at every speed (too much delay for the gain) is drawn at zero.
+    """
+    from shimmy_ros.core.analysis import closed_loop
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    top = max(4.0 * loop.gain_nm_s_per_rad, 10.0)
+    gains = np.linspace(0.0, top, 41)
+    open_loop = stability.critical_velocity(params, (0.5, max_speed_m_s)).speed_m_s
+    delays = sorted({0.0, loop.delay_s, 0.01, 0.02, 0.03})
+    for delay in delays:
+        speeds = []
+        for gain in gains:
+            cv = closed_loop.critical_velocity(
+                params, closed_loop.DamperLoop(float(gain), delay, loop.pade_order),
+                (0.5, max_speed_m_s))
+            speeds.append(cv.speed_m_s if cv.found else 0.0 if cv.unstable_from_start
+                          else np.nan)
+        style = '-' if delay == loop.delay_s else '--'
+        ax.plot(gains, np.array(speeds) * 3.6, style, label=f'loop delay {delay * 1e3:g} ms')
+    if open_loop is not None:
+        ax.axhline(open_loop * 3.6, color='k', lw=0.8, ls=':', label='open loop')
+    ax.axvline(loop.gain_nm_s_per_rad, color='grey', lw=0.8)
+    _decorate(ax, 'damper gain K (N m s/rad)', 'critical velocity (km/h)',
+              'Shimmy onset with the damper M_a = -K psi_dot in the loop')
+    _save(fig, path)
+
+
 def write_run_plots(series, directory: Path) -> List[Path]:
     """Write PNG plots of runs (run_report.RunSeries, overlaid).
 
