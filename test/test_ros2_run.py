@@ -33,6 +33,19 @@ def test_colcon_build_installs_an_executable_that_ros2_run_finds_and_starts(tmp_
     exe = prefix / 'lib' / 'shimmy_ros' / 'gear_sim'
     assert exe.is_file() and os.access(exe, os.X_OK)
     assert (prefix / 'share' / 'shimmy_ros' / 'config' / 'light_aircraft_nose_gear.yaml').is_file()
+    assert (prefix / 'share' / 'shimmy_ros' / 'launch' / 'closed_loop.launch.py').is_file()
+    damper = prefix / 'lib' / 'shimmy_ros' / 'shimmy_damper'     # ros2 run shimmy_ros ...
+    assert damper.is_file() and os.access(damper, os.X_OK)
+    proc = subprocess.Popen(['bash', '-c', f'source install/setup.bash && exec {damper} '
+                             '--ros-args -r __ns:=/colcon_contract'],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        assert 'shimmy damper M_a = -K r' in wait_for_output(proc, 'commands on')
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
 
     proc = subprocess.Popen(['bash', '-c', f'source install/setup.bash && exec {exe} '
                              '--ros-args -r __ns:=/colcon_contract -p record:=false'],

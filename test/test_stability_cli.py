@@ -111,3 +111,25 @@ def test_limit_cycle_branch_in_json_and_text(capsys):
     assert 'limit cycles (shimmy past the onset' in out and 'Hopf point' in out
     assert stability_cli.main(['--json', '--no-limit-cycles', '--speeds', '10:10:1']) == 0
     assert 'limit_cycles' not in json.loads(capsys.readouterr().out)
+
+
+def test_the_damper_option_gives_the_closed_loop_onset(capsys):
+    args = ['--json', '--no-limit-cycles', '--speeds', '15:35:10', '--damper-gain', '3']
+    assert stability_cli.main(args + ['--loop-delay', '0']) == 0
+    result = json.loads(capsys.readouterr().out)
+    damped = ['--set', 'torsional_damping_nm_s_per_rad='
+              f'{result["parameters"]["torsional_damping_nm_s_per_rad"] + 3.0!r}']
+    assert stability_cli.main(['--json', '--no-limit-cycles'] + damped) == 0
+    added = json.loads(capsys.readouterr().out)['critical_velocity']['as_configured']
+    loop = result['closed_loop']
+    assert loop['critical_velocity']['speed_m_s'] == pytest.approx(added['speed_m_s'], abs=1e-5)
+    assert loop['onset_shift_m_s'] > 3.0 and loop['delay_s'] == 0.0
+    vc = loop['critical_velocity']['speed_m_s']
+    assert [r['verdict'] for r in loop['sweep']] == [
+        'growing' if r['speed_m_s'] > vc else 'decaying' for r in loop['sweep']]
+    assert loop['sweep'][0]['verdict'] == 'decaying' != loop['sweep'][-1]['verdict']
+    assert stability_cli.main(args + ['--loop-delay', '0.04']) == 0     # too slow a loop
+    slow = json.loads(capsys.readouterr().out)['closed_loop']['critical_velocity']
+    assert slow['speed_m_s'] < result['closed_loop']['critical_velocity']['speed_m_s']
+    assert stability_cli.main(['--damper-gain', '3', '--loop-delay', '2']) == 2
+    assert '--loop-delay' in capsys.readouterr().err
