@@ -17,9 +17,9 @@ from shimmy_ros.core.formats.mcap_io import new_run_path, RunWriter
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, load_parameters)
+from shimmy_ros.core.progress import Progress
 from shimmy_ros.core.run.closed_loop import LockstepLoop
-from shimmy_ros.core.run.replay import (
-    check_setting, offline_topics, Progress, run_metadata, RunEngine)
+from shimmy_ros.core.run.replay import check_setting, offline_topics, run_metadata, RunEngine
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.tools.common import (
@@ -205,7 +205,7 @@ def _simulate(args) -> int:
     n = int(round(args.duration / session.period_s))
     try:
         engine = RunEngine(session, node, 0, writer, topics, library)
-        bar = Progress(args.duration, 'simulating', not args.quiet)
+        bar = Progress.simulated(args.duration, 'simulating', not args.quiet)
         if loop is None:
             published = engine.run(n, progress=bar)
         else:
@@ -214,7 +214,7 @@ def _simulate(args) -> int:
             while published < n and not session.diverged:
                 published += loop.run(min(n - published, 1000))
                 bar.update(session.sim.time_s)
-        bar.done(session.sim.time_s)
+        bar.close(session.sim.time_s)
         if session.diverged:                     # the run ends there, as a batch node's does
             engine.write('events', engine.stamp_ns(), library.codec(msgs.STRING).encode(
                 msgs.event('diverged', sim_time_s=session.sim.time_s)))
