@@ -95,3 +95,32 @@ def test_simulate_shows_progress(tmp_path, capsys):
     assert simulate_cli.main(['--duration', '2', '-o', str(tmp_path / 'p.mcap')]) == 0
     err = capsys.readouterr().err
     assert 'simulating [' in err and '100.0%' in err
+
+
+def test_a_closed_loop_offline_run_is_replayed_by_its_commands_and_reported(tmp_path, capsys):
+    path, again = tmp_path / 'damped.mcap', tmp_path / 'again.mcap'
+    assert simulate_cli.main(['--speed', '25', '--duration', '3', '--rate', '200',
+                              '--damper-gain', '10', '--node-param', 'sensors.seed=4',
+                              '-o', str(path), '--quiet']) == 0
+    assert 'with the damper (loop delay 2.5 ms)' in capsys.readouterr().out
+    assert resimulate_cli.main([str(path), '-o', str(again), '--quiet']) == 0
+    a, b = mcap_io.read_run(path), mcap_io.read_run(again)
+    for name in ('/gear_states', '/actuator/command', '/actuator/applied', '/sensors/imu'):
+        assert len(a.channels[name].messages) == 600
+        assert a.channels[name].messages == b.channels[name].messages, name
+    assert a.run_metadata['node_parameters']['sensors.seed'] == 4
+    capsys.readouterr()
+    assert report_cli.main([str(path), '--json', '-']) == 0
+    run = json.loads(capsys.readouterr().out)['runs'][0]
+    assert run['commands'] == 600 and run['verdict'] == 'decaying'
+    assert 0.0 < run['rms_command_nm'] < run['peak_command_nm'] == pytest.approx(
+        run['peak_applied_nm'])
+    # the same run open loop (replayed without its commands) is unstable: it grows
+    assert simulate_cli.main(['--speed', '25', '--duration', '3', '--rate', '200',
+                              '-o', str(tmp_path / 'free.mcap'), '--quiet']) == 0
+    capsys.readouterr()
+    assert report_cli.main([str(tmp_path / 'free.mcap'), '--json', '-']) == 0
+    assert json.loads(capsys.readouterr().out)['runs'][0]['verdict'] in ('growing',
+                                                                          'limit_cycle')
+    assert simulate_cli.main(['--node-param', 'actuator.nothing=1', '-o',
+                              str(tmp_path / 'x.mcap')]) == 2

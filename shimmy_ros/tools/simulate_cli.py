@@ -9,6 +9,7 @@ import functools
 from pathlib import Path
 import sys
 
+from shimmy_ros.core.analysis import closed_loop
 from shimmy_ros.core.control.damper import YawRateDamper
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.formats import messages as msgs
@@ -222,8 +223,15 @@ def _simulate(args) -> int:
         writer.close()
     vc = session.critical
     status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
+    closed = ''
+    if loop is not None:
+        delay = closed_loop.settings_delay_s(node, node['actuator.command_answers'])
+        cv = closed_loop.critical_velocity(params, closed_loop.DamperLoop(args.damper_gain,
+                                                                          delay))
+        closed = f'; with the damper (loop delay {delay * 1e3:g} ms) {cv.describe()}'
     print(f'wrote {writer.path}: {published} periods at {args.rate:g} Hz, '
-          f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}')
+          f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}'
+          + closed)
     return EXIT_DIVERGED if session.diverged else 0
 
 
