@@ -23,9 +23,11 @@ from shimmy_ros.core.errors import ShimmyError
 def _dispatchers():
     """(label, compiled function) of everything compiled, cheapest module imports first."""
     from shimmy_ros.core.analysis import stability
+    from shimmy_ros.core.control import actuator
     from shimmy_ros.core.physics import integrate, model
     from shimmy_ros.core.run import stepper
-    return [('period step', stepper.advance_period), ('model outputs', model.outputs),
+    return [('period step', stepper.advance_period), ('period step', actuator._fill),
+            ('model outputs', model.outputs),
             ('stability analysis', stability._abscissa_curve),
             ('stability analysis', stability._eigenvalues),
             ('offline integrator', integrate._integrate)]
@@ -54,7 +56,10 @@ def _steps(gear_file: Optional[Path] = None) -> List[Tuple[str, Callable[[], Non
     params = load_parameters(gear_file) if gear_file else load_parameters()
 
     def period():
+        from shimmy_ros.core.run.settings import defaults
         session = GearSession(params, SpeedSchedule('constant', 10.0, 0.0, 1.0, 30.0))
+        session.configure_rig(dict(defaults(), **{'actuator.enabled': True}))
+        session.command(1.0)
         session.step_period()
 
     def analysis():

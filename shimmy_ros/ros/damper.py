@@ -41,7 +41,7 @@ from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import joint_velocity_from_cdr, yaw_rate_from_imu_cdr
 from shimmy_ros.core.run.inputs import RejectionLog
-from shimmy_ros.core.run.pacing import _Ring
+from shimmy_ros.core.run.pacing import SampleRing
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.interfaces import message_class, to_qos
 from shimmy_ros.ros.node_params import StartupError
@@ -87,7 +87,7 @@ class DamperNode(Node):
         self.commands = 0
         self.last_command_nm: Optional[float] = None
         self._last_input_ns: Optional[int] = None
-        self._compute = _Ring(4096)
+        self._compute = SampleRing(4096)
         self._compute_since = 0
         self._window = (time.monotonic(), time.process_time(), 0)
         self.add_on_set_parameters_callback(self._validate)

@@ -162,6 +162,10 @@ class _Ring:
                 'max': float(a.max())}
 
 
+#: The ring, for other modules' timing figures (loop latency, a controller's compute time).
+SampleRing = _Ring
+
+
 @dataclasses.dataclass
 class WindowFigures:
     """Timing figures of one report window (and of the whole run where named so)."""

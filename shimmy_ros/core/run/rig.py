@@ -17,7 +17,7 @@ from shimmy_ros.core.control.sensors import SensorSuite
 from shimmy_ros.core.errors import InputError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
-from shimmy_ros.core.run.pacing import _Ring
+from shimmy_ros.core.run.pacing import SampleRing
 
 
 class Rig:
@@ -122,8 +122,8 @@ class LoopLatency:
     def __init__(self, history: int = 60_000):
         self._sent: Dict[int, Tuple[int, int]] = {}
         self._order: Deque[int] = collections.deque()
-        self.applied = _Ring(history)
-        self.round_trip = _Ring(history)
+        self.applied = SampleRing(history)
+        self.round_trip = SampleRing(history)
         self.answered_count = 0
         self.unmatched = 0
         self._window = (0, 0)
