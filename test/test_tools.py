@@ -120,7 +120,7 @@ def test_a_closed_loop_offline_run_is_replayed_by_its_commands_and_reported(tmp_
                               '-o', str(tmp_path / 'free.mcap'), '--quiet']) == 0
     capsys.readouterr()
     assert report_cli.main([str(tmp_path / 'free.mcap'), '--json', '-']) == 0
-    assert json.loads(capsys.readouterr().out)['runs'][0]['verdict'] in ('growing',
-                                                                          'limit_cycle')
+    verdict = json.loads(capsys.readouterr().out)['runs'][0]['verdict']
+    assert verdict in ('growing', 'limit_cycle')
     assert simulate_cli.main(['--node-param', 'actuator.nothing=1', '-o',
                               str(tmp_path / 'x.mcap')]) == 2
