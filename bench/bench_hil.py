@@ -246,33 +246,44 @@ def main():
                         'for the published min/median)')
     parser.add_argument('--lockstep-s', type=float, default=20.0,
                         help='simulated s per lockstep run (default 20)')
+    parser.add_argument('--only', choices=('realtime', 'lockstep'), help='one part only')
     args = parser.parse_args()
     print(f'closed-loop benchmark at {SPEED:g} m/s, damper gain {GAIN:g} N m s/rad: '
           f'{args.runs} runs (min/median), ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, '
           f'load average {os.getloadavg()[0]:.2f} at the start', flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        rt = [realtime_run(args.duration, work) for _ in range(args.runs)]
-        print(f'\nreal time at 1 kHz (IMU at 1 kHz answered by the damper), '
-              f'{args.duration:g} s measured per run')
-        print(f'{"figure":36s} {"target":>16s} {"min/median":>16s}')
-        for label, key, fmt, target in REALTIME_ROWS:
-            print(f'{label:36s} {target:>16s} '
-                  f'{cell([r.get(key, float("nan")) for r in rt], fmt):>16s}')
-        print(f'(exit status of the damper: {sorted({r["exit_damper"] for r in rt})})')
-        ls = [lockstep_run(args.lockstep_s, work) for _ in range(args.runs)]
-        local = [in_process(args.lockstep_s) for _ in range(args.runs)]
-        print(f'\nlockstep closed loop, {args.lockstep_s:g} simulated s per run, '
-              f'simulated s per wall s (min/median)')
-        print(f'{"two processes over DDS (recording on)":44s} '
-              f'{cell([r["throughput"] for r in ls], "{:.1f}"):>14s}   timeouts '
-              f'{sorted({r["timeouts"] for r in ls})}, '
-              f'exit {sorted({r["exit_plant"] for r in ls})}')
-        print(f'{"one process, no DDS (LockstepLoop)":44s} '
-              f'{cell([r["throughput"] for r in local], "{:.1f}"):>14s}')
-        ratio = statistics.median(r['throughput'] for r in local) / statistics.median(
-            r['throughput'] for r in ls)
-        print(f'{"ratio (one process / over DDS), medians":44s} {ratio:>14.1f}')
+        if args.only != 'lockstep':
+            report_realtime(args, work)
+        if args.only != 'realtime':
+            report_lockstep(args, work)
+
+
+def report_realtime(args, work):
+    rt = [realtime_run(args.duration, work) for _ in range(args.runs)]
+    print(f'\nreal time at 1 kHz (IMU at 1 kHz answered by the damper), '
+          f'{args.duration:g} s measured per run')
+    print(f'{"figure":36s} {"target":>16s} {"min/median":>16s}')
+    for label, key, fmt, target in REALTIME_ROWS:
+        print(f'{label:36s} {target:>16s} '
+              f'{cell([r.get(key, float("nan")) for r in rt], fmt):>16s}')
+    print(f'(exit status of the damper: {sorted({r["exit_damper"] for r in rt})})')
+
+
+def report_lockstep(args, work):
+    ls = [lockstep_run(args.lockstep_s, work) for _ in range(args.runs)]
+    local = [in_process(args.lockstep_s) for _ in range(args.runs)]
+    print(f'\nlockstep closed loop, {args.lockstep_s:g} simulated s per run, '
+          f'simulated s per wall s (min/median)')
+    print(f'{"two processes over DDS (recording on)":44s} '
+          f'{cell([r["throughput"] for r in ls], "{:.1f}"):>14s}   timeouts '
+          f'{sorted({r["timeouts"] for r in ls})}, '
+          f'exit {sorted({r["exit_plant"] for r in ls})}')
+    print(f'{"one process, no DDS (LockstepLoop)":44s} '
+          f'{cell([r["throughput"] for r in local], "{:.1f}"):>14s}')
+    ratio = statistics.median(r['throughput'] for r in local) / statistics.median(
+        r['throughput'] for r in ls)
+    print(f'{"ratio (one process / over DDS), medians":44s} {ratio:>14.1f}')
 
 
 if __name__ == '__main__':

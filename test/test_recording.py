@@ -361,3 +361,42 @@ def test_a_csv_runway_travels_in_the_recording(run, tmp_path):
     out, _ = replay.resimulate(recorded, tmp_path / 'again.mcap', progress=False)
     topic = probe.topic('gear_states')
     assert mcap_io.read_run(out).channels[topic].messages == recorded.channels[topic].messages
+
+
+def test_inputs_recorded_every_period_keep_the_period_batch_and_every_channel_order(
+        tmp_path, monkeypatch):
+    """A 1 kHz input leaves the output batch whole, and each channel keeps its order.
+
+    (An actuator command recorded every period used to cut the batch into one-period
+    writes.)
+    """
+    library = MessageLibrary()
+    topics = {'/a': (msgs.CLOCK, msgs.STREAM), '/b': (msgs.CLOCK, msgs.STREAM),
+              '/cmd': (msgs.STRING, msgs.STREAM)}
+    recorder = mcap_io.Recorder(topics, library)
+    path = recorder.start(tmp_path, {'kind': 'test'})
+    groups = []
+    real = recorder.writer.write_groups
+    monkeypatch.setattr(recorder.writer, 'write_groups',
+                        lambda *a, **k: groups.append(len(a[1])) or real(*a, **k))
+    clock = library.codec(msgs.CLOCK)
+    text = library.codec(msgs.STRING)
+    n = 250
+    for k in range(n):
+        stamp = 1_000_000 * (k + 1)
+        a = clock.encode({'clock': {'sec': 0, 'nanosec': stamp}})
+        recorder.write_period(('/a', '/b'), stamp, a, a)
+        recorder.write('/cmd', stamp - 500_000, text.encode({'data': f'command {k}'}))
+    recorder.stop()
+    per_batch = recorder.MAX_BATCH_NS // 1_000_000                  # periods of 1 ms
+    assert sum(groups) == n and len(groups) <= -(-n // per_batch)     # batched, not 1 by 1
+    with open(path, 'rb') as handle:                     # an independent reader
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        got = {}
+        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            got.setdefault(channel.topic, []).append((message.log_time, decoded))
+    assert [d.data for _, d in got['/cmd']] == [f'command {k}' for k in range(n)]
+    assert [t for t, _ in got['/cmd']] == [1_000_000 * (k + 1) - 500_000 for k in range(n)]
+    for name in ('/a', '/b'):
+        assert [d.clock.nanosec for _, d in got[name]] == [1_000_000 * (k + 1)
+                                                           for k in range(n)]

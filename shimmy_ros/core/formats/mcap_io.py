@@ -590,6 +590,7 @@ class Recorder:
         self._batch_topics: Tuple[str, ...] = ()
         self._batch_stamps: List[int] = []
         self._batch_data: List[List[bytes]] = []
+        self._singles: List[Tuple[str, Optional[int], bytes]] = []
 
     @property
     def active(self) -> bool:
@@ -628,9 +629,12 @@ class Recorder:
     def write_period(self, topics: Tuple[str, ...], log_time_ns: int, *data: bytes) -> None:
         """Record one period's fixed-size messages (one per topic, all at ``log_time_ns``).
 
-        Periods are batched and written together (MAX_BATCH at most; any other write, a
-        stamp going back, or :meth:`stop` writes the batch first), so the file holds the
-        same messages in the same order as one write per message would give.
+        Periods are batched and written together (MAX_BATCH at most, or MAX_BATCH_NS of
+        log time; a stamp going back or :meth:`stop` writes the batch first). Messages
+        written one at a time (:meth:`write`: inputs, events) while a batch is open are
+        kept and written right after it, so every channel holds its messages in the order
+        they were written (what readers and re-simulation compare), while the batch stays
+        one write even with a 1 kHz input recorded every period.
         """
         if self.writer is None:
             return
@@ -649,10 +653,15 @@ class Recorder:
     def flush_batch(self) -> None:
         """Write the batched periods (see :meth:`write_period`)."""
         stamps, self._batch_stamps = self._batch_stamps, []
+        singles, self._singles = self._singles, []
         if not stamps or self.writer is None:
             return
         columns, self._batch_data = self._batch_data, []
-        topics = self._batch_topics
+        self._write_batch(self._batch_topics, stamps, columns)
+        for topic, log_time_ns, data in singles:
+            self._write_one(topic, log_time_ns, data)
+
+    def _write_batch(self, topics, stamps: List[int], columns: List[List[bytes]]) -> None:
         payloads = []
         for column in columns:
             size = len(column[0])
@@ -683,7 +692,10 @@ class Recorder:
         if self.writer is None:
             return
         if self._batch_stamps:
-            self.flush_batch()
+            self._singles.append((topic, log_time_ns, data))     # after the batch
+            if len(self._singles) >= self.MAX_BATCH * 4:
+                self.flush_batch()
+            return
         self._write_one(topic, log_time_ns, data)
 
     def _write_one(self, topic: str, log_time_ns: Optional[int], data: bytes) -> None:
