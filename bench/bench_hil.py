@@ -5,8 +5,10 @@ Real time at 1 kHz (gear_sim publishing states and the IMU at 1 kHz, recording o
 damper answering every IMU sample): the loop latency from the node's diagnostics, *round
 trip* (IMU sample out -> the command answering it received by the middleware) and *applied*
 (sample out -> command taken for the next period), p50/p99/max; the real-time factor over
-the run and its lowest 0.1 s window, skipped periods, stale commands; CPU share of one core
-of each process (from /proc), the damper's own compute time.
+the run and its lowest 0.1 s window, skipped periods, stale commands (the node reports the
+percentiles per 1 s window: "median s" is the median over the windows, "worst s" the worst
+window); CPU share of one core of each process (from /proc), the damper's own compute
+time.
 
 Lockstep (``as_fast_as_possible`` with ``actuator.lockstep``: the plant waits for each
 period's command): throughput in simulated seconds per wall second, measured from a
@@ -158,9 +160,11 @@ def realtime_run(duration, work):
             'rtf_short_min': min(float(r['real_time_factor_short_min']) for r in plant_r),
             'applied_p50_ms': median('loop.applied_p50_ms'),
             'applied_p99_ms': worst('loop.applied_p99_ms'),
+            'applied_p99_typ_ms': median('loop.applied_p99_ms'),
             'applied_max_ms': worst('loop.applied_max_ms'),
             'round_p50_ms': median('loop.round_trip_p50_ms'),
             'round_p99_ms': worst('loop.round_trip_p99_ms'),
+            'round_p99_typ_ms': median('loop.round_trip_p99_ms'),
             'answered_hz': sum(float(r['loop.answered']) for r in plant_r) / max(
                 1e-9, len(plant_r)),
             'skipped': int(plant_r[-1]['skipped_periods']) - int(plant_r[0]['skipped_periods']),
@@ -221,10 +225,12 @@ def in_process(sim_s):
 
 REALTIME_ROWS = [
     ('loop latency, applied, p50 ms', 'applied_p50_ms', '{:.3f}', ''),
-    ('loop latency, applied, p99 ms', 'applied_p99_ms', '{:.3f}', '<= 2'),
+    ('loop latency, applied, p99 ms, median s', 'applied_p99_typ_ms', '{:.3f}', '<= 2'),
+    ('loop latency, applied, p99 ms, worst s', 'applied_p99_ms', '{:.3f}', '<= 2'),
     ('loop latency, applied, max ms', 'applied_max_ms', '{:.2f}', ''),
     ('loop latency, round trip, p50 ms', 'round_p50_ms', '{:.3f}', ''),
-    ('loop latency, round trip, p99 ms', 'round_p99_ms', '{:.3f}', ''),
+    ('loop latency, round trip, p99, med. s', 'round_p99_typ_ms', '{:.3f}', ''),
+    ('loop latency, round trip, p99, worst s', 'round_p99_ms', '{:.3f}', ''),
     ('commands answered per s', 'answered_hz', '{:.0f}', '1000'),
     ('real-time factor, run', 'rtf_run', '{:.4f}', '1.000 +/- 0.001'),
     ('real-time factor, lowest 0.1 s', 'rtf_short_min', '{:.3f}', ''),

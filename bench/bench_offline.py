@@ -46,17 +46,31 @@ REPORT_TARGET_S = 3.0
 REPORT_TARGET_MB = 300.0
 
 
+#: Runs a tool module and reports its own peak resident memory (VmHWM of its address space
+#: after exec). ``ru_maxrss`` of a child is not that: Linux carries over the high-water
+#: mark of the address space the child had before exec, a copy of this (large) process.
+PEAK_WRAPPER = """
+import runpy, sys
+sys.argv = sys.argv[1:]
+try:
+    runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)
+finally:
+    with open('/proc/self/status') as status:
+        peak = [line.split()[1] for line in status if line.startswith('VmHWM:')][0]
+    sys.stderr.write(f'\\nPEAK_KB {peak}\\n')
+"""
+
+
 def child(args):
     """(wall s, peak resident MB) of a tool run as its own process."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, '-m'] + args, cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run([sys.executable, '-c', PEAK_WRAPPER] + args, cwd=REPO,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.decode(errors='replace')
     if proc.returncode != 0:
-        raise SystemExit(f'{" ".join(args)} failed: {proc.stderr.read().decode()[-500:]}')
-    return wall, usage.ru_maxrss / 1024.0
+        raise SystemExit(f'{" ".join(args)} failed: {err[-500:]}')
+    return wall, int(err.rsplit('PEAK_KB ', 1)[1].split()[0]) / 1024.0
 
 
 def stats(values):

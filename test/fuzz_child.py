@@ -12,7 +12,6 @@ import contextlib
 import json
 import os
 from pathlib import Path
-import resource
 import signal
 import sys
 import tempfile
@@ -40,6 +39,16 @@ def _tools():
     except ImportError:
         pass
     return tools
+
+
+def peak_kb() -> int:
+    """Peak resident memory of this process since exec, KB (VmHWM).
+
+    Not ``getrusage().ru_maxrss``: Linux carries the high-water mark of the address space a
+    child had before exec (a copy of the pytest process that started it) over the exec.
+    """
+    with open('/proc/self/status') as status:
+        return int(next(line.split()[1] for line in status if line.startswith('VmHWM:')))
 
 
 def main() -> int:
@@ -74,7 +83,7 @@ def main() -> int:
             handle.close()
         results.append({'code': code, 'stdout': texts[0], 'stderr': texts[1],
                         'escaped': escaped, 'wall_s': wall,
-                        'maxrss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss})
+                        'maxrss_kb': peak_kb()})
     Path(sys.argv[2]).write_text(json.dumps(results))
     return 0
 

@@ -59,7 +59,7 @@ def rk4_step(f, t, x, h, p, work, x_next):
     its callers: a compiled function taking another as argument cannot be cached by numba,
     its inlined callers can.
     """
-    n = x.shape[0]
+    n = N_STATES                # a compile-time constant: the loops unroll, as in C
     k1, k2, k3, k4, stage = work[0], work[1], work[2], work[3], work[4]
     f(t, x, p, k1)
     for i in range(n):
@@ -115,7 +115,7 @@ def gear_rk4_step(x, v, m_a, s0, h, c, prof_s, prof_z, work, x_next):
     arithmetic in the same order (a test checks bit equality), 30 % faster because no tuple
     of arrays is handed to each stage; components below :data:`FLUSH_BELOW` are set to zero.
     """
-    n = x.shape[0]
+    n = N_STATES                # a compile-time constant: the loops unroll, as in C
     k1, k2, k3, k4, stage = work[0], work[1], work[2], work[3], work[4]
     q, slope = sample_profile(prof_s, prof_z, s0)
     model.rhs_moment_into(k1, x, v, q, v * slope, m_a, c)
@@ -138,7 +138,7 @@ def gear_rk4_step(x, v, m_a, s0, h, c, prof_s, prof_z, work, x_next):
 
 @kernel(inline='always')
 def _status(x, limit_index, limit_value):
-    for i in range(x.shape[0]):
+    for i in range(N_STATES):
         if not math.isfinite(x[i]):
             return 1
     for j in range(limit_index.shape[0]):
@@ -157,7 +157,7 @@ def _advance(x, x_new, work, s0, speeds, moments, dt, c, prof_s, prof_z, record_
     first non-finite or runaway state, leaving ``x`` at the last good one. Returns (status,
     steps done, distance).
     """
-    n_x = x.shape[0]
+    n_x = N_STATES
     s = s0
     status = 0
     done = 0

@@ -12,7 +12,7 @@ core's numba configuration (:mod:`~shimmy_ros.core.physics.compiled`): it alloca
 from shimmy_ros.core.physics import model
 from shimmy_ros.core.physics.compiled import kernel
 from shimmy_ros.core.physics.integrate import _status, gear_rk4_step, sample_profile
-from shimmy_ros.core.physics.model import Output, State
+from shimmy_ros.core.physics.model import N_STATES, Output, State
 
 #: Layout of the values array: gear_states positions, velocities, then tire_wrench force
 #: (x, y, z) and torque (x, y, z) (see messages.joint_values and messages.tire_wrench), then
@@ -42,7 +42,7 @@ def advance_period(x, s0, speeds, moments, dt, c, prof_s, prof_z, limit_index, l
     the model outputs at the end state and contact point, ``values`` the message values
     (see N_VALUES).
     """
-    n = x.shape[0]
+    n = N_STATES
     s = s0
     v = 0.0
     m_a = 0.0
