@@ -59,7 +59,7 @@ def rk4_step(f, t, x, h, p, work, x_next):
     its callers: a compiled function taking another as argument cannot be cached by numba,
     its inlined callers can.
     """
-    n = N_STATES                # a compile-time constant: the loops unroll, as in C
+    n = x.shape[0]              # any system (gear_rk4_step is the gear's, unrolled)
     k1, k2, k3, k4, stage = work[0], work[1], work[2], work[3], work[4]
     f(t, x, p, k1)
     for i in range(n):

@@ -250,8 +250,8 @@ def rhs_into(dx, x, v, q, q_dot, c):
     rhs_moment_into(dx, x, v, q, q_dot, 0.0, c)
 
 
-@kernel(inline='always')
-def rhs_moment_into(dx, x, v, q, q_dot, m_a, c):
+@kernel     # not inline='always': five inlined copies in the period step doubled its compile
+def rhs_moment_into(dx, x, v, q, q_dot, m_a, c):    # time (4.5 -> 2.2 s) for 12 % of a step
     """Write dx/dt into ``dx`` (see :func:`rhs`); reads nothing else, keeps no state.
 
     The allocation-free form used by the integrator's inner loop. ``m_a`` is the external
