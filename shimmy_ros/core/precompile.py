@@ -1,6 +1,6 @@
 """Compile ahead: fill the numba cache with the compiled code the node and the tools run.
 
-Compiling the model takes seconds (the period step about 3 s, the stability analysis
+Compiling the model takes seconds (the period step about 2 s, the stability analysis
 about 5 s, more on a loaded machine); numba caches the result on disk (see
 :mod:`shimmy_ros.core`). ``scripts/setup.sh`` and ``colcon build`` run this module once
 after installing, so that the first start is a warm one::
