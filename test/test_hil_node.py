@@ -255,13 +255,17 @@ def test_the_pair_runs_the_loop_in_real_time_and_both_report_it(tmp_path, run):
         assert float(status['loop.applied_p50_ms']) > 0.0
         assert float(status['loop.round_trip_p50_ms']) > 0.0
         assert status['loop.unmatched'] == '0'
-        probe.spin_until(lambda: any(s['name'] == f'{probe.ns}/shimmy_damper: damper'
-                                     for _, m in probe.received['diagnostics']
-                                     for s in m['status']), what='the damper status')
-        damper_status = [s for _, m in probe.received['diagnostics'] for s in m['status']
-                         if s['name'] == f'{probe.ns}/shimmy_damper: damper'][-1]
-        figures = values(damper_status)
+        name = f'{probe.ns}/shimmy_damper: damper'
+
+        def damper_reports():      # (its first status can come before its first command)
+            return [values(s) for _, m in probe.received['diagnostics'] for s in m['status']
+                    if s['name'] == name]
+        probe.spin_until(lambda: any(int(v['commands_published']) > 0
+                                     for v in damper_reports()),
+                         what='the damper status with its commands')
+        figures = damper_reports()[-1]
         assert int(figures['commands_published']) > 0 and figures['rejected_total'] == '0'
+        assert float(figures['compute_p99_ms']) > 0.0
     finally:
         assert damper.stop(signal.SIGTERM) == 0, damper.log()
     assert node.stop() == 0
@@ -308,3 +312,22 @@ def test_the_damper_answers_every_measurement_and_a_bad_one_with_zero(tmp_path):
         probe.close()
         assert damper.stop(signal.SIGTERM) == 0, damper.log()
     assert 'Traceback' not in damper.log()
+
+
+def test_the_damper_refuses_bad_parameters_in_one_line_and_names_typos(tmp_path):
+    (tmp_path / 'bad').mkdir()
+    (tmp_path / 'typo').mkdir()
+    bad = start_damper(tmp_path / 'bad', '/damper_bad', 'gain_nm_s_per_rad:=-1')
+    assert bad.proc.wait(60) == 2
+    lines = [line for line in bad.log().splitlines() if line.strip()]
+    assert any('gain_nm_s_per_rad = -1.0 is not allowed' in line for line in lines)
+    assert 'Traceback' not in bad.log()
+    typo = start_damper(tmp_path / 'typo', '/damper_typo', 'gain_nm_per_rad:=3',
+                        'torque_limit_nm:=5')
+    deadline = time.monotonic() + 60
+    while 'shimmy damper M_a' not in typo.log() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert typo.stop(signal.SIGINT) == 0
+    assert 'ignored parameter gain_nm_per_rad = 3: shimmy_damper has no such parameter (did ' \
+           'you mean gain_nm_s_per_rad?)' in typo.log()
+    assert 'limit 5 N m' in typo.log()                    # an int for a double is taken

@@ -19,19 +19,13 @@ commands, rejections, the last command, the input's age, compute time and CPU.
 SIGINT/SIGTERM end it with exit status 0; parameters that do not allow a start exit 2.
 """
 
-import signal
 import sys
 import time
 from typing import Any, Dict, Optional
 
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 
 from shimmy_ros import __version__
 from shimmy_ros.core.control.damper import DAMPER_PARAMS, YawRateDamper
@@ -45,8 +39,8 @@ from shimmy_ros.core.run.pacing import SampleRing
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.interfaces import message_class, to_qos
 from shimmy_ros.ros.node_params import StartupError
+from shimmy_ros.ros.process import run_node
 
-EXIT_OK, EXIT_STARTUP = 0, 2
 STATUS_SUFFIX = ': damper'
 
 
@@ -57,9 +51,7 @@ class DamperNode(Node):
         super().__init__('shimmy_damper', **kwargs)
         self.log = self.get_logger()
         self.p = node_params.declare_node_params(self, DAMPER_PARAMS)
-        for name, value in node_params.ignored_overrides(self).items():
-            self.log.warning(f'ignored parameter {name} = {value!r}: shimmy_damper has no '
-                             f'such parameter')
+        node_params.warn_ignored_overrides(self, 'shimmy_damper')
         try:
             self.damper = YawRateDamper.from_settings(self.p)
         except ShimmyError as exc:
@@ -196,38 +188,7 @@ def main(args=None) -> int:
     SIGINT and SIGTERM end it with exit status 0 (between callbacks); parameters that do not
     allow a start: one line, exit status 2.
     """
-    logger = rclpy.logging.get_logger('shimmy_damper')
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:            # malformed --ros-args: rcl says what it could not parse
-        logger.fatal(f'cannot start: {str(exc).splitlines()[0][:300]}')
-        return EXIT_STARTUP
-    done = Future()
-
-    def on_signal(signum, frame):
-        if not done.done():
-            done.set_result(signum)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_signal)
-    node = None
-    code = EXIT_OK
-    try:
-        node = DamperNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # EventsExecutor (rclpy 7.1.6): spin only with a finite timeout (see gear_sim)
-        while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ShimmyError as exc:
-        logger.fatal(f'cannot start: {exc}')
-        code = EXIT_STARTUP
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('shimmy_damper', lambda done: DamperNode(), args)
 
 
 if __name__ == '__main__':

@@ -13,21 +13,15 @@ import gc
 import json
 import os
 from pathlib import Path
-import signal
 import sys
 import time
 from typing import Dict, Optional
 
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterNotDeclaredException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
 from shimmy_ros import __version__
@@ -50,11 +44,12 @@ from shimmy_ros.core.run.session import (
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.analysis import BackgroundAnalysis
 from shimmy_ros.ros.drive import (
-    AFAP_SLICE_S, Drive, EXIT_OK, EXIT_STARTUP, LOCKSTEP_TICK_S, MAX_PERIODS_PER_TICK)
+    AFAP_SLICE_S, Drive, EXIT_OK, LOCKSTEP_TICK_S, MAX_PERIODS_PER_TICK)
 from shimmy_ros.ros.inputs import input_ports, InputSink
 from shimmy_ros.ros.interfaces import message_class, to_qos
 from shimmy_ros.ros.node_params import StartupError
 from shimmy_ros.ros.outputs import create_publishers, PeriodOutputs, Reports
+from shimmy_ros.ros.process import run_node
 from shimmy_ros.ros.rig import RigLink
 
 __all__ = ['GearSimNode', 'main', 'message_class', 'StartupError', 'to_qos']
@@ -111,10 +106,7 @@ class GearSimNode(Drive, Node):
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
         gear_values = node_params.declare_gear_params(self, gear_defaults)
-        for name, value in node_params.ignored_overrides(self).items():
-            near = node_params.closest_name(self, name)
-            self.log.warning(f'ignored parameter {name} = {value!r}: gear_sim has no such '
-                             f'parameter' + (f' (did you mean {near}?)' if near else ''))
+        node_params.warn_ignored_overrides(self, 'gear_sim')
         return gear_values
 
     def _init_time_base(self) -> None:
@@ -448,45 +440,13 @@ def main(args=None) -> int:
     Exit status: 0 (ended by a signal or after duration_s), 1 (a batch run diverged),
     2 (the parameters do not allow a start: one line says why).
     """
-    logger = rclpy.logging.get_logger('gear_sim')
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:            # malformed --ros-args: rcl says what it could not parse
-        logger.fatal(f'cannot start: {str(exc).splitlines()[0][:300]}')
-        return EXIT_STARTUP
-    stop = {'signal': None}
-    done = Future()            # completed by a signal or by the end of the run
 
-    def on_signal(signum, frame):
-        stop['signal'] = signum
-        if not done.done():
-            done.set_result(signum)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_signal)
-    node = None
-    code = EXIT_OK
-    try:
+    def make(done):
         node = GearSimNode()
         node.on_finish = lambda: done.done() or done.set_result(node.exit_code)
         gc.freeze()            # the start-up's objects: never scanned again by the collector
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # EventsExecutor (rclpy 7.1.6): spin only with a finite timeout, or it busy-loops and
-        # ignores signals; spinning until a future (not once per callback) halves its cost
-        while rclpy.ok() and not node.finished and stop['signal'] is None:
-            executor.spin_until_future_complete(done, timeout_sec=0.5)
-        code = node.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ShimmyError as exc:
-        logger.fatal(f'cannot start: {exc}')
-        code = EXIT_STARTUP
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        return node
+    return run_node('gear_sim', make, args)
 
 
 if __name__ == '__main__':

@@ -150,6 +150,15 @@ def ignored_overrides(node) -> Dict[str, Any]:
             and not name.startswith(QOS_PREFIX)}
 
 
+def warn_ignored_overrides(node, program: str) -> None:
+    """Log each parameter override the node does not declare, with the closest name."""
+    for name, value in ignored_overrides(node).items():
+        near = closest_name(node, name)
+        node.get_logger().warning(f'ignored parameter {name} = {value!r}: {program} has no '
+                                  f'such parameter' + (f' (did you mean {near}?)' if near
+                                                       else ''))
+
+
 def closest_name(node, name: str) -> Optional[str]:
     """The declared parameter closest to ``name`` (for 'did you mean')."""
     import difflib
