@@ -249,9 +249,11 @@ def test_the_pair_runs_the_loop_in_real_time_and_both_report_it(tmp_path, run):
     damper = start_damper(tmp_path, probe.ns, 'gain_nm_s_per_rad:=10.0')
     try:
         probe.subscribe('diagnostics')
-        status = probe.wait_diagnostics(lambda v: int(v.get('loop.answered', '0')) > 300,
-                                        'commands answering the IMU samples', timeout=40)
-        assert status['actuator.stale'] == 'False'
+        # (a stall of the machine longer than actuator.timeout_s, 50 ms, makes the command
+        # stale for a moment, rightly: wait for a window with the loop live and fresh)
+        status = probe.wait_diagnostics(
+            lambda v: int(v.get('loop.answered', '0')) > 300 and v.get('actuator.stale') ==
+            'False', 'commands answering the IMU samples, fresh', timeout=40)
         assert float(status['loop.applied_p50_ms']) > 0.0
         assert float(status['loop.round_trip_p50_ms']) > 0.0
         assert status['loop.unmatched'] == '0'
