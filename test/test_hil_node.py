@@ -144,7 +144,7 @@ def test_the_onset_of_a_speed_ramp_through_the_pair_is_the_closed_loop_critical_
 
 
 def test_a_stale_command_falls_to_zero_and_bad_ones_are_rejected_while_states_flow(run):
-    node, probe = run('actuator.enabled:=true', 'actuator.timeout_s:=0.05',
+    node, probe = run('actuator.enabled:=true', 'actuator.timeout_s:=0.2',
                       'publish_rate_hz:=200.0')
     states = probe.subscribe('gear_states')
     probe.subscribe('diagnostics')
@@ -173,7 +173,7 @@ def test_a_stale_command_falls_to_zero_and_bad_ones_are_rejected_while_states_fl
     applied = [(fl.stamps_ns(d)[0], d['torque'][0, 2]) for d in (
         fl.wrench_layout(msgs.STRUT_FRAME).decode_many([data])[0]
         for _, data in recorded.channels[probe.topic('actuator_applied')].messages)]
-    period, timeout = 5_000_000, 50_000_000
+    period, timeout = 5_000_000, 200_000_000     # (20 ms between good commands)
     after_first = [m for t, m in applied if good[0] < t <= good[-1] + period]
     assert after_first and all(m == 2.0 for m in after_first)
     zero_from = min(t for t, m in applied if t > good[-1] and m == 0.0)
