@@ -74,18 +74,36 @@ def _trailing_ok(data: bytes, end: int) -> bool:
     return 0 <= len(data) - (_HEADER + end) <= 3
 
 
+def _fields_after_header(data: bytes, *, what: str, sized: str, frame: str, kind: str,
+                         max_bytes: int, type_label: str, field_bytes: int,
+                         utf8_frame: bool = True) -> int:
+    """Body offset of the fixed fields after the std_msgs/Header of a stamped message.
+
+    Checks, before anything is decoded: the size against ``max_bytes`` (kind
+    ``{kind}_oversized``), the CDR encapsulation, the header's frame_id string (UTF-8 when
+    ``utf8_frame``), and that ``field_bytes`` of 8-aligned fields end the message (kind
+    ``{kind}_malformed``). ``what``, ``sized`` and ``frame`` name the message in errors.
+    """
+    if len(data) > max_bytes:
+        raise InputError(f'{sized} of {len(data)} bytes is larger than the '
+                         f'{max_bytes}-byte limit', f'{kind}_oversized')
+    malformed = f'{kind}_malformed'
+    _check_encapsulation(data, what, malformed)
+    end, n = _string_at(data, 8, frame, malformed)
+    if utf8_frame:
+        _text(data, 8, n, frame, malformed)
+    pos = end + (-end) % 8
+    if not _trailing_ok(data, pos + field_bytes):
+        raise InputError(f'{what}: {len(data)} bytes are not a {type_label}', malformed)
+    return pos
+
+
 def speed_from_cdr(data: bytes, max_speed_m_s: float = msgs.MAX_INPUT_SPEED_M_S) -> float:
     """Forward speed (twist.linear.x, m/s) of a serialized TwistStamped, validated."""
-    if len(data) > MAX_VELOCITY_BYTES:
-        raise InputError(f'velocity message of {len(data)} bytes is larger than the '
-                         f'{MAX_VELOCITY_BYTES}-byte limit', 'velocity_oversized')
-    _check_encapsulation(data, 'velocity', 'velocity_malformed')
-    end, n = _string_at(data, 8, 'velocity header.frame_id', 'velocity_malformed')
-    _text(data, 8, n, 'velocity header.frame_id', 'velocity_malformed')
-    pos = end + (-end) % 8
-    if not _trailing_ok(data, pos + 48):
-        raise InputError(f'velocity: {len(data)} bytes are not a TwistStamped',
-                         'velocity_malformed')
+    pos = _fields_after_header(data, what='velocity', sized='velocity message',
+                               frame='velocity header.frame_id', kind='velocity',
+                               max_bytes=MAX_VELOCITY_BYTES, type_label='TwistStamped',
+                               field_bytes=48)
     (v,) = _F64.unpack_from(data, _HEADER + pos)
     return msgs.check_forward_speed(v, max_speed_m_s)
 
@@ -205,16 +223,10 @@ def command_from_cdr(data: bytes, max_command_nm: float) -> Tuple[int, float]:
     (any frame whose z is the strut axis). Raises InputError with a ``kind``: malformed,
     oversized, non-finite or beyond ``max_command_nm``.
     """
-    if len(data) > MAX_COMMAND_BYTES:
-        raise InputError(f'actuator command of {len(data)} bytes is larger than the '
-                         f'{MAX_COMMAND_BYTES}-byte limit', 'command_oversized')
-    _check_encapsulation(data, 'actuator command', 'command_malformed')
-    end, n = _string_at(data, 8, 'actuator command header.frame_id', 'command_malformed')
-    _text(data, 8, n, 'actuator command header.frame_id', 'command_malformed')
-    pos = end + (-end) % 8
-    if not _trailing_ok(data, pos + 48):
-        raise InputError(f'actuator command: {len(data)} bytes are not a WrenchStamped',
-                         'command_malformed')
+    pos = _fields_after_header(data, what='actuator command', sized='actuator command',
+                               frame='actuator command header.frame_id', kind='command',
+                               max_bytes=MAX_COMMAND_BYTES, type_label='WrenchStamped',
+                               field_bytes=48)
     sec, nanosec = _STAMP.unpack_from(data, _HEADER)
     (torque,) = _F64.unpack_from(data, _HEADER + pos + 40)
     return sec * 1_000_000_000 + nanosec, check_command(torque, max_command_nm)
@@ -231,15 +243,10 @@ def yaw_rate_from_imu_cdr(data: bytes) -> Tuple[int, float]:
     Raises InputError with a ``kind``: malformed or oversized (a non-finite rate is the
     controller's to judge).
     """
-    if len(data) > MAX_SENSOR_BYTES:
-        raise InputError(f'IMU message of {len(data)} bytes is larger than the '
-                         f'{MAX_SENSOR_BYTES}-byte limit', 'measurement_oversized')
-    _check_encapsulation(data, 'IMU message', 'measurement_malformed')
-    end, n = _string_at(data, 8, 'IMU header.frame_id', 'measurement_malformed')
-    pos = end + (-end) % 8
-    if not _trailing_ok(data, pos + 37 * 8):
-        raise InputError(f'IMU message: {len(data)} bytes are not a sensor_msgs/Imu',
-                         'measurement_malformed')
+    pos = _fields_after_header(data, what='IMU message', sized='IMU message',
+                               frame='IMU header.frame_id', kind='measurement',
+                               max_bytes=MAX_SENSOR_BYTES, type_label='sensor_msgs/Imu',
+                               field_bytes=37 * 8, utf8_frame=False)
     sec, nanosec = _STAMP.unpack_from(data, _HEADER)
     (rate,) = _F64.unpack_from(data, _HEADER + pos + (4 + 9 + 2) * 8)
     return sec * 1_000_000_000 + nanosec, rate
