@@ -22,6 +22,7 @@ from rclpy.duration import Duration
 from shimmy_ros.core.errors import InputError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.mcap_io import TIMEBASE_METADATA
+from shimmy_ros.ros.process import EXIT_OK
 
 #: Wall time one as-fast-as-possible callback may run before yielding to the executor, s.
 AFAP_SLICE_S = 0.005
@@ -35,9 +36,8 @@ LOCKSTEP_TICK_S = 0.01
 #: real-time stamps are re-based on it, ns.
 MAX_PERIODS_PER_TICK = 100
 SYSTEM_CLOCK_STEP_NS = 100_000_000
-#: Exit statuses: a run that ended normally (signal, duration), a batch run that diverged,
-#: parameters that do not allow a start.
-EXIT_OK, EXIT_DIVERGED, EXIT_STARTUP = 0, 1, 2
+#: Exit status of a batch run that diverged (the others: ros/process.py).
+EXIT_DIVERGED = 1
 _CLOCK = struct.Struct('<iI')
 _IMPORTED = time.monotonic()
 

@@ -44,12 +44,12 @@ from shimmy_ros.core.run.session import (
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.analysis import BackgroundAnalysis
 from shimmy_ros.ros.drive import (
-    AFAP_SLICE_S, Drive, EXIT_OK, LOCKSTEP_TICK_S, MAX_PERIODS_PER_TICK)
+    AFAP_SLICE_S, Drive, LOCKSTEP_TICK_S, MAX_PERIODS_PER_TICK)
 from shimmy_ros.ros.inputs import input_ports, InputSink
 from shimmy_ros.ros.interfaces import message_class, to_qos
 from shimmy_ros.ros.node_params import StartupError
 from shimmy_ros.ros.outputs import create_publishers, PeriodOutputs, Reports
-from shimmy_ros.ros.process import run_node
+from shimmy_ros.ros.process import EXIT_OK, run_node
 from shimmy_ros.ros.rig import RigLink
 
 __all__ = ['GearSimNode', 'main', 'message_class', 'StartupError', 'to_qos']
