@@ -237,3 +237,34 @@ def test_resume_refuses_another_spec_and_a_used_directory(mc_spec, reference, tm
     summary = json.loads((out / results.SUMMARY).read_text())
     assert summary['chunks']['computed'] == 0 and summary['chunks']['reused'] == CHUNKS
     _same_table(out, reference)
+
+
+def _worker_settings():
+    import dask
+    return (os.environ.get('MALLOC_TRIM_THRESHOLD_'), os.environ.get('OMP_NUM_THREADS'),
+            dask.config.get('distributed.worker.profile.enabled'))
+
+
+def test_the_tools_own_local_cluster_has_its_worker_settings_and_equal_results(mc_spec):
+    """The LocalCluster shimmy_study starts: no malloc trimming, no profiler, same numbers.
+
+    Dask's nannies put MALLOC_TRIM_THRESHOLD_=65536 into their workers' environment by
+    default, which cost a 10 s time-domain run 12 % more CPU (bench/bench_study.py).
+    """
+    import numpy as np
+    from shimmy_ros.core.study import execution
+    from shimmy_ros.core.study.spec import load_spec
+    spec = load_spec(mc_spec)
+    payload = {'spec': spec.normalized, 'sha256': spec.sha256()}
+    ranges = [(0, 4), (4, 8), (8, 12)]
+    with execution.DaskExecutor(workers=2) as executor:
+        assert executor.workers == 2
+        settings = set(executor.client.run(_worker_settings).values())
+        got = {r['start']: r['columns'] for r in executor.run(payload, ranges)}
+    assert settings == {(None, '1', False)}
+    assert sorted(got) == [0, 4, 8]
+    for a, b in ranges:
+        expected = execution.compute_chunk(payload, a, b)['columns']
+        assert sorted(got[a]) == sorted(expected)
+        for name, values in expected.items():
+            np.testing.assert_array_equal(np.asarray(got[a][name]), np.asarray(values))
