@@ -48,7 +48,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml', 'README.md', 'rosdep.yaml']),
-        (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.csv')),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.csv')
+         + glob('config/*.xml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],

@@ -62,3 +62,10 @@ def test_colcon_build_installs_an_executable_that_ros2_run_finds_and_starts(tmp_
     assert str(prefix / 'share' / 'shimmy_ros' / 'config') in _bash(
         tmp_path, f'{sys.executable} -c "from shimmy_ros.core.physics.parameters import '
                   f'default_parameter_file as f; print(f())"', timeout=60).stdout
+    # the installed nodes name the installed Fast DDS writer profile
+    profile = prefix / 'share' / 'shimmy_ros' / 'config' / 'fastdds_profile.xml'
+    assert profile.is_file()
+    chosen = _bash(tmp_path, f'{sys.executable} -c "from shimmy_ros.ros import middleware; '
+                             f'env = {{}}; print(middleware.use_shipped_profile(env)[0])"',
+                   timeout=60)
+    assert chosen.stdout.strip() == str(profile), chosen.stdout + chosen.stderr

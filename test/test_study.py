@@ -245,12 +245,16 @@ def _worker_settings():
             dask.config.get('distributed.worker.profile.enabled'))
 
 
-def test_the_tools_own_local_cluster_has_its_worker_settings_and_equal_results(mc_spec):
+def test_the_tools_own_local_cluster_has_its_worker_settings_and_equal_results(
+        mc_spec, monkeypatch):
     """The LocalCluster shimmy_study starts: no malloc trimming, no profiler, same numbers.
 
     Dask's nannies put MALLOC_TRIM_THRESHOLD_=65536 into their workers' environment by
-    default, which cost a 10 s time-domain run 12 % more CPU (bench/bench_study.py).
+    default, which cost a 10 s time-domain run 12 % more CPU (bench/bench_study.py). They
+    also write it into this process's environment: a cluster another test started leaves
+    it there, so it is removed first (a fresh shimmy_study process has none).
     """
+    monkeypatch.delenv('MALLOC_TRIM_THRESHOLD_', raising=False)
     import numpy as np
     from shimmy_ros.core.study import execution
     from shimmy_ros.core.study.spec import load_spec

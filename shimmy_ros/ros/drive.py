@@ -1,12 +1,13 @@
 """How gear_sim drives its periods: the three modes' ticks, the time base, clock jumps.
 
 :class:`Drive` is the part of :class:`~shimmy_ros.ros.gear_sim.GearSimNode` that turns a
-reference clock into periods: the steady-clock timer (real time), ``/clock`` messages
-(lockstep) or slices of wall time (as fast as possible) make periods due on the grid of
-:class:`~shimmy_ros.core.run.pacing.Pacer`; each due period is run (one compiled call),
-published and recorded, or held (paused, diverged); backlogs beyond ``max_catch_up_s``
-and ``/clock`` jumps are handled, logged and told to a replay as events. What each mode
-does on pause, reset, divergence and clock jumps is in the README ("Modes and clocks").
+reference clock into periods: the steady clock (real time, :meth:`Drive.paced_loop`),
+``/clock`` messages (lockstep) or slices of wall time (as fast as possible) make periods
+due on the grid of :class:`~shimmy_ros.core.run.pacing.Pacer`; each due period is run (one
+compiled call), published and recorded, or held (paused, diverged); backlogs beyond
+``max_catch_up_s`` and ``/clock`` jumps are handled, logged and told to a replay as
+events. What each mode does on pause, reset, divergence and clock jumps is in the README
+("Modes and clocks").
 
 The mixin reads the node's ``session``, ``pacer``, ``timing``, ``outputs``, ``recorder``,
 ``p`` (parameters), ``log`` and calls its ``_event`` and ``_poll_inputs``.
@@ -36,6 +37,10 @@ LOCKSTEP_TICK_S = 0.01
 #: real-time stamps are re-based on it, ns.
 MAX_PERIODS_PER_TICK = 100
 SYSTEM_CLOCK_STEP_NS = 100_000_000
+#: Real time: how often the paced loop lets the executor run one waiting event (a service
+#: call, a parameter change, the 1 s diagnostics timer), ns. Each look costs about 90 us,
+#: waiting or not (rclpy 7.1.6's EventsExecutor arms its timeout through its own thread).
+SERVE_PERIOD_NS = 10_000_000
 #: Exit status of a batch run that diverged (the others: ros/process.py).
 EXIT_DIVERGED = 1
 _CLOCK = struct.Struct('<iI')
@@ -66,6 +71,37 @@ class Drive:
         None before the first /clock in lockstep (records are then kept until it comes).
         """
         return None if self.epoch_ns is None else self.stamp_ns()
+
+    def paced_loop(self, executor, done) -> bool:
+        """Real time: run the periods from this thread, sleeping to each period's deadline.
+
+        An rclpy timer at the publish rate costs more than the period itself: rclpy's
+        EventsExecutor runs its timers through a thread of its own, which wakes two or three
+        times a period and hands each expiry to this thread through its queue (about 6000
+        futex calls a second at 1 kHz, and that thread's 0.035 of a core). Here this thread
+        sleeps to the next deadline of the period grid (``time.sleep`` waits on
+        CLOCK_MONOTONIC, the steady clock of the grid) and ticks; every SERVE_PERIOD_NS the
+        executor runs one event that is waiting, if any (a service answers within about
+        10 ms). Returns False (nothing run) in the other modes, which the executor drives;
+        returns True when ``done`` completes.
+        """
+        if self.mode != 'realtime':
+            return False
+        serve_at = 0
+        while not done.done():
+            now = time.monotonic_ns()
+            if now >= serve_at:
+                executor.spin_once(timeout_sec=0)
+                now = time.monotonic_ns()
+                serve_at = now + SERVE_PERIOD_NS
+            due = self.pacer.oldest_due_ns()
+            wait = min(due, serve_at) - now
+            if wait > 0:
+                time.sleep(wait * 1e-9)
+                now = time.monotonic_ns()
+            if now >= due:
+                self._on_tick()
+        return True
 
     def _on_tick(self) -> None:
         """Real time: run the periods due on the steady clock."""

@@ -180,9 +180,8 @@ class GearSimNode(Drive, Node):
             self.pacer.start(0)
             self.create_timer(AFAP_SLICE_S, self._on_tick_fast, clock=steady)
         else:
-            self.pacer.start(self.start_steady_ns)
+            self.pacer.start(self.start_steady_ns)      # ticked by paced_loop (drive.py)
             self.timing.reference(self.start_steady_ns, False)
-            self.create_timer(self.session.period_s, self._on_tick, clock=steady)
 
     def _make_session(self, gear_values: Dict) -> GearSession:
         try:

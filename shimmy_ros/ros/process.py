@@ -1,12 +1,16 @@
 """How the package's nodes run as processes (``gear_sim``, ``shimmy_damper``).
 
-rclpy starts without its own signal handlers: SIGINT and SIGTERM complete a future, so the
-spin ends between callbacks (a tick is never cut between publishing and recording) and the
-node is closed and destroyed before rclpy shuts down. The EventsExecutor (rclpy 7.1.6) is
-spun only with a finite timeout (without one it busy-loops and ignores signals), until that
-future: a node ends its run itself by completing it too. Exit status: the node's
-``exit_code`` (0 when it has none), or 2 when it cannot start (malformed ``--ros-args``, or a
-:class:`~shimmy_ros.core.errors.ShimmyError` from its construction: one line says why).
+Before ``rclpy.init`` the process names the shipped Fast DDS writer profile, unless the user
+configured one (:mod:`.middleware`). rclpy starts without its own signal handlers: SIGINT
+and SIGTERM complete a future, so the spin ends between callbacks (a tick is never cut
+between publishing and recording) and the node is closed and destroyed before rclpy shuts
+down. The EventsExecutor (rclpy 7.1.6) is spun only with a finite timeout (without one it
+busy-loops and ignores signals), until that future: a node ends its run itself by
+completing it too. A node whose ``paced_loop(executor, done)`` returns True (gear_sim in
+real time) has run its own loop instead, serving the executor from it. Exit status: the
+node's ``exit_code`` (0 when it has none), or 2 when it cannot start (malformed
+``--ros-args``, or a :class:`~shimmy_ros.core.errors.ShimmyError` from its construction:
+one line says why).
 """
 
 import signal
@@ -20,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.ros import middleware
 
 EXIT_OK, EXIT_STARTUP = 0, 2
 
@@ -28,11 +33,14 @@ def run_node(name: str, make_node: Callable[[Future], Node],
              args: Optional[List[str]] = None) -> int:
     """Run the node ``make_node(done)`` builds until a signal or ``done``; its exit status."""
     logger = rclpy.logging.get_logger(name)
+    profile, why = middleware.use_shipped_profile()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:            # malformed --ros-args: rcl says what it could not parse
         logger.fatal(f'cannot start: {str(exc).splitlines()[0][:300]}')
         return EXIT_STARTUP
+    logger.debug(f'Fast DDS profile {profile} ({why})' if profile else
+                 f'no shipped Fast DDS profile: {why}')
     done = Future()
 
     def on_signal(signum, frame):
@@ -46,8 +54,10 @@ def run_node(name: str, make_node: Callable[[Future], Node],
         node = make_node(done)
         executor = EventsExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=0.5)
+        paced = getattr(node, 'paced_loop', None)
+        if paced is None or not paced(executor, done):
+            while rclpy.ok() and not done.done():
+                executor.spin_until_future_complete(done, timeout_sec=0.5)
         code = getattr(node, 'exit_code', EXIT_OK)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

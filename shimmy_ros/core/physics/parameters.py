@@ -372,26 +372,29 @@ def load_parameters(path: Optional[Path] = None) -> GearParameters:
                         source=str(path))
 
 
-def default_parameter_file() -> Path:
-    """Return the path of the shipped default parameter set.
+def shipped_file(name: str) -> Path:
+    """Return the path of a file shipped in ``config/`` (``share/shimmy_ros/config``).
 
     Looked up in the source tree, the ament index (colcon install) and the Python prefix
     (pip install), in this order.
     """
-    candidates = [PACKAGE_CONFIG_DIR / DEFAULT_GEAR_FILE_NAME]
+    candidates = [PACKAGE_CONFIG_DIR / name]
     try:
         from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory('shimmy_ros')) / 'config'
-                          / DEFAULT_GEAR_FILE_NAME)
+        candidates.append(Path(get_package_share_directory('shimmy_ros')) / 'config' / name)
     except Exception:  # noqa: B902 - ament_index is optional for the core
         pass
-    candidates.append(Path(sys.prefix) / 'share' / 'shimmy_ros' / 'config'
-                      / DEFAULT_GEAR_FILE_NAME)
+    candidates.append(Path(sys.prefix) / 'share' / 'shimmy_ros' / 'config' / name)
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    raise ParameterError(f'default gear parameter file {DEFAULT_GEAR_FILE_NAME!r} not found '
+    raise ParameterError(f'shipped file {name!r} not found '
                          f'(looked in {", ".join(str(c) for c in candidates)})')
+
+
+def default_parameter_file() -> Path:
+    """Return the path of the shipped default parameter set (see :func:`shipped_file`)."""
+    return shipped_file(DEFAULT_GEAR_FILE_NAME)
 
 
 def parse_override(text: str) -> Tuple[str, Any]:

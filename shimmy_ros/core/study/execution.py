@@ -138,21 +138,22 @@ def _worker_version() -> str:
 def local_cluster_config() -> dict:
     """Dask settings for the LocalCluster a study starts (its nannies read them when made).
 
-    * No ``MALLOC_TRIM_THRESHOLD_`` in the workers' environment. Dask's default (64 KiB)
-      hands freed memory back to the system at once, and setting it at all turns off
-      glibc's adaptive mmap threshold: every array over 128 KiB is then a fresh mmap whose
-      pages fault in again. 1000 samples of a 10 s time-domain run took 3.87 s of one core
-      that way against 3.45 s without; a worker of a study has no memory to give back.
+    * No ``MALLOC_TRIM_THRESHOLD_`` in the workers' environment (a None in
+      ``distributed.nanny.pre-spawn-environ`` is Dask's way to leave a variable out). Dask's
+      default (64 KiB) hands freed memory back to the system at once, and setting it at all
+      turns off glibc's adaptive mmap threshold: every array over 128 KiB is then a fresh
+      mmap whose pages fault in again. 1000 samples of a 10 s time-domain run took 3.87 s
+      of one core that way against 3.45 s without; a worker of a study has no memory to
+      give back. (A nanny also writes its variables into its own process's environment,
+      which later workers inherit: a process that started a default LocalCluster before
+      passes the setting on.)
     * No statistical profiler in the workers: it samples the task thread's stack every
       10 ms for a dashboard these clusters do not have. The event-loop tick (20 ms), the
       system monitor (500 ms, dashboard figures) and the nannies' memory check (100 ms)
       run less often: on 2 cores each worker's own threads took 0.04 s of CPU in a 2 s
       study instead of 0.07-0.11 s, CPU taken from the samples.
     """
-    import dask
-    environ = dict(dask.config.get('distributed.nanny.pre-spawn-environ'))
-    environ.pop('MALLOC_TRIM_THRESHOLD_', None)
-    return {'distributed.nanny.pre-spawn-environ': environ,
+    return {'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None,
             'distributed.worker.profile.enabled': False,
             'distributed.admin.tick.interval': '500ms',
             'distributed.admin.system-monitor.interval': '2s',
