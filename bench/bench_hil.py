@@ -118,17 +118,27 @@ def stop(*procs):
     return codes
 
 
-def realtime_run(duration, work):
-    """One real-time closed-loop run; returns a dict of figures."""
-    tag = f'rt{time.monotonic_ns() % 10_000_000}'
+def launch_pair(kind, work, plant_params, **watch):
+    """A Watcher (``watch``: its options), then gear_sim and the damper in their own namespace.
+
+    gear_sim gets PLANT + ``plant_params`` and records under ``work``; both log to one file.
+    Returns (watcher, plant process, damper process, log file).
+    """
+    tag = f'{kind}{time.monotonic_ns() % 10_000_000}'
     ns = f'/bhil{os.getpid()}{tag}'
     env = dict(os.environ, PYTHONPATH=str(REPO))
     log = open(work / f'{tag}.log', 'wb')
-    plant = spawn(['shimmy_ros.ros.gear_sim', *ros_args(ns, PLANT + (
+    w = Watcher(ns, **watch)
+    plant = spawn(['shimmy_ros.ros.gear_sim', *ros_args(ns, PLANT + tuple(plant_params) + (
         f'record_dir:={work / tag}',))], log, env)
     damper = spawn(['shimmy_ros.ros.damper', *ros_args(ns, (f'gain_nm_s_per_rad:={GAIN}',))],
                    log, env)
-    w = Watcher(ns)
+    return w, plant, damper, log
+
+
+def realtime_run(duration, work):
+    """One real-time closed-loop run; returns a dict of figures."""
+    w, plant, damper, log = launch_pair('rt', work, ())
     try:
         start = time.monotonic()
         while time.monotonic() - start < 60.0 and not any(
@@ -178,16 +188,9 @@ def realtime_run(duration, work):
 
 def lockstep_run(sim_s, work):
     """One lockstep closed-loop run over DDS: simulated s per wall s after start-up."""
-    tag = f'ls{time.monotonic_ns() % 10_000_000}'
-    ns = f'/bhil{os.getpid()}{tag}'
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    log = open(work / f'{tag}.log', 'wb')
-    w = Watcher(ns, states=True)
-    plant = spawn(['shimmy_ros.ros.gear_sim', *ros_args(ns, PLANT + (
-        'as_fast_as_possible:=true', 'actuator.lockstep:=true', f'duration_s:={sim_s}',
-        f'record_dir:={work / tag}'))], log, env)
-    damper = spawn(['shimmy_ros.ros.damper', *ros_args(ns, (f'gain_nm_s_per_rad:={GAIN}',))],
-                   log, env)
+    w, plant, damper, log = launch_pair('ls', work, (
+        'as_fast_as_possible:=true', 'actuator.lockstep:=true', f'duration_s:={sim_s}'),
+        states=True)
     try:
         start = time.monotonic()
         while plant.poll() is None and time.monotonic() - start < 600.0:
