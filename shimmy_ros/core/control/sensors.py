@@ -27,7 +27,6 @@ mode, and a replay repeats it.
 import collections
 import dataclasses
 import math
-import struct
 from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -35,7 +34,6 @@ import numpy as np
 from shimmy_ros.core.errors import brief, InputError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
-from shimmy_ros.core.formats.cdr import CdrError
 
 #: Variance given to the IMU axes the rig does not measure ((rad/s)^2, (m/s^2)^2).
 UNMEASURED_VARIANCE = 1.0e6
@@ -44,36 +42,6 @@ GYRO_STREAM = 1
 ACCEL_STREAM = 2
 #: Joint name of the encoder's JointState (the joint of gear_states it measures).
 ENCODER_JOINT = 'psi'
-
-
-class _OneMessage:
-    """One fixed-layout message at a time: constants written once, then a stamp and numbers.
-
-    ``constant``: {field: one row of values}; ``variable``: the (field, element) of each
-    number :meth:`encode` writes, in order. The bytes equal Layout.encode_many's.
-    """
-
-    def __init__(self, layout: fl.Layout, constant: Dict[str, np.ndarray],
-                 variable: List[Tuple[str, int]]):
-        columns = {name: np.zeros((1,) + shape) for name, (_, _, shape) in
-                   layout.fields.items() if name not in ('sec', 'nanosec')}
-        columns.update(constant)
-        self._buffer = bytearray(layout.encode_many(stamp_ns=np.zeros(1, dtype=np.int64),
-                                                    **columns).tobytes())
-        self._offsets = [layout.fields[name][0] + 8 * element for name, element in variable]
-        self._stamp = struct.Struct('<iI')
-        self._double = struct.Struct('<d')
-
-    def encode(self, stamp_ns: int, *numbers: float) -> bytes:
-        sec, nanosec = divmod(int(stamp_ns), fl.NS_PER_S)
-        try:
-            self._stamp.pack_into(self._buffer, 4, sec, nanosec)
-        except struct.error:
-            raise CdrError(f'stamp {stamp_ns} ns does not fit builtin_interfaces/Time '
-                           f'(int32 seconds)') from None
-        for offset, value in zip(self._offsets, numbers):
-            self._double.pack_into(self._buffer, offset, value)
-        return bytes(self._buffer)
 
 
 class NoiseStream:
@@ -242,12 +210,13 @@ class SensorSuite:
             self.gyro_sd = sample_sd(imu.gyro_noise_density, imu.timing, period_s)
             self.accel_sd = sample_sd(imu.accel_noise_density, imu.timing, period_s)
             self._imu_constant = self._imu_numbers()
-            self._imu_one = _OneMessage(self._imu_layout, self._imu_constant_columns(),
-                                        [('angular_velocity', 2), ('linear_acceleration', 1)])
+            self._imu_one = fl.FieldsEncoder(
+                self._imu_layout, self._imu_constant_columns(),
+                [('angular_velocity', 2), ('linear_acceleration', 1)])
         if encoder is not None:
             self._encoder_layout = fl.joint_state_layout(msgs.GEAR_FRAME, (ENCODER_JOINT,))
-            self._encoder_one = _OneMessage(self._encoder_layout, {},
-                                            [('position', 0), ('velocity', 0)])
+            self._encoder_one = fl.FieldsEncoder(self._encoder_layout, {},
+                                                 [('position', 0), ('velocity', 0)])
 
     @classmethod
     def from_settings(cls, settings: Dict[str, Any], period_s: float) -> 'SensorSuite':

@@ -366,6 +366,33 @@ class _SingleEncoder:
                            f'(int32 seconds)') from None
 
 
+class FieldsEncoder(_SingleEncoder):
+    """One message of ``layout`` at a time, some fields constant and a few numbers variable.
+
+    ``constant``: {field: one row of values}, written once (the other fields stay zero);
+    ``variable``: the (field, element) of each number :meth:`encode` writes, in order. The
+    bytes equal :meth:`Layout.encode_many`'s for the same values.
+    """
+
+    def __init__(self, layout: Layout, constant: Dict[str, np.ndarray],
+                 variable: Sequence[Tuple[str, int]]):
+        super().__init__(layout)
+        columns = {name: np.zeros((1,) + shape) for name, (_, _, shape) in
+                   layout.fields.items() if name not in ('sec', 'nanosec')}
+        columns.update(constant)
+        self.buffer = bytearray(layout.encode_many(stamp_ns=np.zeros(1, dtype=np.int64),
+                                                   **columns).tobytes())
+        self._offsets = [layout.fields[name][0] + 8 * element for name, element in variable]
+        self._double = struct.Struct('<d')
+
+    def encode(self, time_ns: int, *numbers: float) -> bytes:
+        """The message with this stamp and these numbers, as a new bytes object."""
+        self._write_stamp(time_ns)
+        for offset, value in zip(self._offsets, numbers):
+            self._double.pack_into(self.buffer, offset, value)
+        return bytes(self.buffer)
+
+
 class JointStateEncoder(_SingleEncoder):
     """One ``gear_states`` JointState at a time (see :func:`joint_state_layout`)."""
 
