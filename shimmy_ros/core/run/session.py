@@ -380,7 +380,8 @@ class GearSession:
             return []
         v = self._values
         return self.rig.period_messages(self.sim.steps // self.steps_per_period, stamp_ns,
-                                        float(v[0]), float(v[6]),
+                                        float(v[stepper.POSITION.start]),   # psi
+                                        float(v[stepper.VELOCITY.start]),   # psi_dot
                                         float(v[stepper.AXLE_ACCELERATION]),
                                         float(v[stepper.APPLIED_MOMENT]))
 
