@@ -6,9 +6,10 @@ onset: the branch of limit cycles continued from the Hopf point to the top of th
 range (Hopf classification, folds, amplitude, frequency and stability at round speeds).
 ``--json`` prints a machine-readable result instead; ``--figures DIR`` writes PNG figures
 mirroring the paper's and the bifurcation diagram. ``--damper-gain K`` adds the closed loop
-with the shimmy damper (M_a = -K psi_dot through the loop delay ``--loop-delay``, a Pade
-approximant): its critical velocity and sweep, so the onset a damper gives is known before
-the node pair runs.
+with the shimmy damper (M_a = -K psi_dot(t - T) through the loop delay T ``--loop-delay``):
+its critical velocity from the delay equation itself, the Pade approximant's beside it with
+its error, and a sweep with the delay margin at each speed, so the onset a damper gives and
+the latency it tolerates are known before the node pair runs.
 """
 
 import argparse
@@ -21,7 +22,7 @@ import time
 import numpy as np
 
 from shimmy_ros import __version__
-from shimmy_ros.core.analysis import closed_loop, limit_cycles, paper, stability
+from shimmy_ros.core.analysis import closed_loop, delay, limit_cycles, paper, stability
 from shimmy_ros.core.errors import ConvergenceError, ShimmyError
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, field_info, field_names, load_parameters)
@@ -95,8 +96,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--pade-order', type=lambda t: int(number(t, '--pade-order', 1, 10,
                                                                   integer=True)),
                         default=closed_loop.DEFAULT_PADE_ORDER, metavar='N',
-                        help='order of the Pade approximant of the loop delay (default '
-                        f'{closed_loop.DEFAULT_PADE_ORDER})')
+                        help='order of the Pade approximant compared with the exact delay '
+                        f'analysis (default {closed_loop.DEFAULT_PADE_ORDER})')
+    parser.add_argument('--delay-chart-speed', type=lambda t: number(
+                            t, '--delay-chart-speed', 0.5, MAX_SPEED_M_S),
+                        default=25.0, metavar='M_S',
+                        help='with --damper-gain and --figures: the speed of the stability '
+                        'chart in (K, loop delay), m/s (default 25)')
     parser.add_argument('--json', action='store_true', help='print a JSON result only')
     parser.add_argument('--findings', action='store_true',
                         help="also check the paper's six findings on this parameter set, "
@@ -138,23 +144,64 @@ def limit_cycle_analysis(params, max_speed, table_speeds=None):
     return result, branch
 
 
+#: A Pade critical velocity further than this from the exact one (relative) is warned about.
+PADE_TOLERANCE = 1e-3
+
+
 def analyse_closed_loop(params, loop, speeds, max_speed, open_loop: dict) -> dict:
-    """The closed-loop part of the result (JSON-ready)."""
+    """The closed-loop part of the result (JSON-ready).
+
+    The delay is analysed exactly (:mod:`delay`); the Pade approximant of ``loop``'s order
+    is computed beside it with its error, and the lowest order within
+    :data:`PADE_TOLERANCE` is named.
+    """
     rng = (stability.DEFAULT_SPEED_RANGE_M_S[0], max_speed)
-    critical = closed_loop.critical_velocity(params, loop, rng)
+    k, t = loop.gain_nm_s_per_rad, loop.delay_s
+    critical = delay.critical_velocity(params, k, t, rng)
     rows = []
     for v in speeds:
-        ev = closed_loop.eigenvalues(params, float(v), loop)[0]
-        rows.append({'speed_m_s': float(v), 'real_per_s': float(ev.real),
-                     'frequency_hz': abs(float(ev.imag)) / (2 * math.pi),
-                     'verdict': _verdict(ev.real)})
-    out = {'gain_nm_s_per_rad': loop.gain_nm_s_per_rad, 'delay_s': loop.delay_s,
-           'pade_order': loop.pade_order, 'critical_velocity': critical.to_dict(),
-           'sweep': rows, 'onset_shift_m_s': None}
+        root = delay.rightmost_roots(params, float(v), k, t).roots[0]
+        margin = delay.delay_margin(params, float(v), k, t) if root.real < 0.0 else None
+        rows.append({'speed_m_s': float(v), 'real_per_s': float(root.real),
+                     'frequency_hz': abs(float(root.imag)) / (2 * math.pi),
+                     'verdict': _verdict(root.real),
+                     'delay_margin_s': None if margin is None else margin.margin_s})
+    pade, error = delay.pade_error(params, k, t, loop.pade_order, critical, rng)
+    enough = None
+    if t > 0.0:
+        for order in range(1, 11):
+            _, e = delay.pade_error(params, k, t, order, critical, rng) \
+                if order != loop.pade_order else (pade, error)
+            if e is not None and abs(e) <= PADE_TOLERANCE:
+                enough = order
+                break
+    out = {'gain_nm_s_per_rad': k, 'delay_s': t, 'method': 'exact delay (spectral collocation)',
+           'critical_velocity': critical.to_dict(), 'sweep': rows, 'onset_shift_m_s': None,
+           'pade': {'order': loop.pade_order, 'critical_velocity': pade.to_dict(),
+                    'relative_error': error, 'lowest_order_within_tolerance': enough,
+                    'tolerance': PADE_TOLERANCE}}
     if critical.found and open_loop['speed_m_s'] is not None and \
             not open_loop['unstable_from_start']:
         out['onset_shift_m_s'] = critical.speed_m_s - open_loop['speed_m_s']
     return out
+
+
+def _pade_line(p: dict) -> str:
+    """How the Pade approximant of the loop delay compares with the exact analysis."""
+    error = p['relative_error']
+    head = f'  Pade order {p["order"]}:' + ' ' * (21 - len(str(p['order'])))
+    head += _describe(p['critical_velocity'])
+    if error is None:
+        return head + ' (the same as exact)'
+    if math.isinf(error):
+        return head + ' (WARNING: the exact analysis finds a different kind of onset)'
+    text = f'{head} ({error * 100:+.3f} % from exact)'
+    if abs(error) > p['tolerance']:
+        better = p['lowest_order_within_tolerance']
+        text += (f'\n  WARNING: Pade order {p["order"]} is off by {abs(error) * 100:.2f} %: '
+                 + (f'order {better} is within {p["tolerance"] * 100:g} %'
+                    if better is not None else 'no order up to 10 is close enough'))
+    return text
 
 
 def analyse(params, speeds, max_speed):
@@ -220,15 +267,18 @@ def print_report(result: dict, out=None) -> None:
         c = result['closed_loop']
         shift = c['onset_shift_m_s']
         print(f'closed loop, damper M_a = -K psi_dot with K = {c["gain_nm_s_per_rad"]:g} '
-              f'N m s/rad through {c["delay_s"] * 1e3:g} ms of delay (Pade order '
-              f'{c["pade_order"]}):', file=out)
+              f'N m s/rad through {c["delay_s"] * 1e3:g} ms of delay (exact delay '
+              'equation):', file=out)
         print(f'  critical velocity              {_describe(c["critical_velocity"])}'
               + ('' if shift is None else f' ({shift:+.3f} m/s from the open loop)'),
               file=out)
-        print('  speed m/s   Re 1/s   freq Hz  verdict', file=out)
+        print(_pade_line(c['pade']), file=out)
+        print('  speed m/s   Re 1/s   freq Hz  delay margin ms  verdict', file=out)
         for r in c['sweep']:
+            m = r['delay_margin_s']
+            margin = '-' if m is None else f'{m * 1e3:.2f}'
             print(f'  {r["speed_m_s"]:9.2f} {r["real_per_s"]:8.3f} {r["frequency_hz"]:9.2f}  '
-                  f'{r["verdict"]}', file=out)
+                  f'{margin:>15s}  {r["verdict"]}', file=out)
     if 'limit_cycles' in result:
         print_limit_cycles(result['limit_cycles'], out)
 
@@ -330,6 +380,12 @@ def _main(args) -> int:
         if loop is not None:
             path = args.figures / 'closed_loop_critical_velocity.png'
             plots.figure_closed_loop(params, path, loop, args.max_speed)
+            print(f'wrote {path}', file=sys.stderr)
+            path = args.figures / 'delay_stability_chart.png'
+            plots.figure_delay_chart(params, path, loop, args.delay_chart_speed)
+            print(f'wrote {path}', file=sys.stderr)
+            path = args.figures / 'onset_against_delay.png'
+            plots.figure_onset_against_delay(params, path, loop, args.max_speed)
             print(f'wrote {path}', file=sys.stderr)
     return 0
 

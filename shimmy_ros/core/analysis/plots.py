@@ -355,6 +355,59 @@ def figure_closed_loop(params: GearParameters, path: Path, loop,
     _save(fig, path)
 
 
+def figure_delay_chart(params: GearParameters, path: Path, loop, speed_m_s: float) -> None:
+    """Stability chart of the damper loop in (K, loop delay) at one speed (exact delay).
+
+    Shaded: the rightmost root's real part on a grid (blue stable, red unstable); lines: the
+    D-subdivision curves where a root sits on the imaginary axis; the loop's point marked.
+    """
+    from shimmy_ros.core.analysis import delay
+    plt = _plt()
+    top_k = max(4.0 * loop.gain_nm_s_per_rad, 10.0)
+    top_t = max(2.0 * loop.delay_s, 0.05)
+    chart = delay.stability_chart(params, speed_m_s, np.linspace(0.0, top_k, 41),
+                                  np.linspace(0.0, top_t, 31))
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    bound = max(float(np.nanmax(np.abs(chart.abscissa))), 1e-9)
+    mesh = ax.pcolormesh(chart.gains, chart.delays_s * 1e3, chart.abscissa, cmap='coolwarm',
+                         vmin=-bound, vmax=bound, shading='nearest')
+    fig.colorbar(mesh, ax=ax, label='rightmost root real part (1/s)')
+    for i, curve in enumerate(chart.curves):
+        ax.plot(curve[:, 0], curve[:, 1] * 1e3, 'k-', lw=1.0,
+                label='root on the imaginary axis' if i == 0 else None)
+    ax.plot([loop.gain_nm_s_per_rad], [loop.delay_s * 1e3], 'k*', ms=10, label='this loop')
+    ax.set_xlim(0.0, top_k)
+    ax.set_ylim(0.0, top_t * 1e3)
+    _decorate(ax, 'damper gain K (N m s/rad)', 'loop delay (ms)',
+              f'Damper loop stability at {speed_m_s:g} m/s (exact delay)')
+    _save(fig, path)
+
+
+def figure_onset_against_delay(params: GearParameters, path: Path, loop,
+                               max_speed_m_s: float = 150.0) -> None:
+    """Closed-loop critical velocity against loop delay at the loop's gain: exact and Pade."""
+    from shimmy_ros.core.analysis import closed_loop, delay
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    delays = np.linspace(0.0, max(2.0 * loop.delay_s, 0.05), 26)
+    k = loop.gain_nm_s_per_rad
+
+    def onset(cv):
+        return cv.speed_m_s if cv.found else 0.0 if cv.unstable_from_start else np.nan
+    exact = [onset(delay.critical_velocity(params, k, float(t), (0.5, max_speed_m_s)))
+             for t in delays]
+    ax.plot(delays * 1e3, np.array(exact) * 3.6, 'k-', lw=1.6, label='exact delay')
+    for order in sorted({1, loop.pade_order}):
+        approx = [onset(closed_loop.critical_velocity(
+            params, closed_loop.DamperLoop(k, float(t), order), (0.5, max_speed_m_s)))
+            for t in delays]
+        ax.plot(delays * 1e3, np.array(approx) * 3.6, '--', label=f'Pade order {order}')
+    ax.axvline(loop.delay_s * 1e3, color='grey', lw=0.8)
+    _decorate(ax, 'loop delay (ms)', 'critical velocity (km/h)',
+              f'Shimmy onset against loop delay, damper K = {k:g} N m s/rad')
+    _save(fig, path)
+
+
 def write_run_plots(series, directory: Path) -> List[Path]:
     """Write PNG plots of runs (run_report.RunSeries, overlaid).
 
