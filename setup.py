@@ -45,6 +45,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
+    package_data={PACKAGE: ['core/fmu/c/*.c', 'core/fmu/c/*.h']},
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml', 'README.md', 'rosdep.yaml']),
@@ -71,6 +72,7 @@ setup(
             'shimmy_study = shimmy_ros.tools.study_cli:main',
             'shimmy_play = shimmy_ros.ros.play:main',
             'shimmy_repair = shimmy_ros.tools.repair_cli:main',
+            'shimmy_fmu = shimmy_ros.tools.fmu_cli:main',
         ],
     },
 )

@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from shimmy_ros.core.fmu import build as fmu_build  # noqa: E402
 from shimmy_ros.core.physics import integrate, model, runway  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
 
@@ -45,16 +46,14 @@ DT = 1e-3
 
 def build_floor(directory: Path, flush_below: float) -> ctypes.CDLL:
     """Compile the C floor with the model's layout; returns the loaded library."""
-    lines = [f'#define N_STATES {model.N_STATES}', f'#define FLUSH_BELOW {flush_below!r}']
-    lines += [f'#define S_{s.name} {int(s)}' for s in model.State]
-    lines += [f'#define C_{c.name} {int(c)}' for c in model.Coef]
     tag = 'flush' if flush_below else 'noflush'
     work = directory / tag
     work.mkdir()
-    (work / 'layout.h').write_text('\n'.join(lines) + '\n')
+    (work / 'layout.h').write_text(fmu_build.layout_header(flush_below))
     lib = work / f'gear_rk4_{tag}.so'
     subprocess.run(['gcc', '-O3', '-ffp-contract=off', '-fPIC', '-shared', '-I', str(work),
-                    '-o', str(lib), str(SOURCE), '-lm'], check=True)
+                    '-I', str(fmu_build.C_DIR), '-o', str(lib), str(SOURCE), '-lm'],
+                   check=True)
     so = ctypes.CDLL(str(lib))
     dbl, i64 = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
     so.gear_integrate.argtypes = [dbl, dbl, dbl, dbl, ctypes.c_int64, ctypes.c_double, dbl,
