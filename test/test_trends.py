@@ -64,7 +64,7 @@ def test_growth_at_30_m_s_falls_monotonically_with_gear_length_04_to_10_m(gear):
 
 
 def test_gear_length_trend_does_not_reach_down_to_03_m(gear):
-    # the documented limit (README, paper.GEAR_LENGTH_TREND_RANGE_M): below the plausible
+    # the documented limit (docs/default_gear.md, paper.GEAR_LENGTH_TREND_RANGE_M): below the plausible
     # range the growth rate at 30 m/s rises with gear length, so the stated range starts at 0.4
     growth = [stability.least_stable(gear.replace(gear_length_m=x), 30.0).real
               for x in (0.3, 0.4)]
@@ -125,7 +125,7 @@ def test_rewriting_the_shipped_set_reproduces_the_file(identification, tmp_path)
 
 def test_identification_reruns_and_reproduces_the_shipped_values(tmp_path):
     # the local stage from the recorded global optimum, then the tuning, from this checkout;
-    # the global stage (seeded, about 10 min) is the by-hand command in the README
+    # the global stage (seeded, about 10 min) is the by-hand command in docs/default_gear.md
     out = tmp_path / 'identified.yaml'
     result = subprocess.run(
         [sys.executable, 'scripts/identify_parameters.py', '--local', '--output', str(out)],
@@ -135,9 +135,9 @@ def test_identification_reruns_and_reproduces_the_shipped_values(tmp_path):
     assert result.stdout.count('[PASS]') == 9 and '[FAIL]' not in result.stdout
 
 
-def test_readme_parameter_table_shows_the_shipped_values(identification):
+def test_docs_parameter_table_shows_the_shipped_values(identification):
     shipped = load_parameters()
-    text = (REPO / 'README.md').read_text()
+    text = (REPO / 'docs' / 'model.md').read_text()
     table = text.split('Gear parameters (`config/', 1)[1].split('\n\n', 2)[1]
     checked = set()
     for row in table.splitlines()[2:]:
