@@ -16,11 +16,13 @@
   (on this test's domain) and stopped with Ctrl-C.
 """
 
+import argparse
 import ast
 import importlib
 import os
 from pathlib import Path
 import re
+import runpy
 import shlex
 import shutil
 import signal
@@ -41,7 +43,7 @@ MODES = ('run', 'parse', 'jazzy', 'ci')
 MODE_LINE = re.compile(r'^<!--\s*commands:\s*([\w-]+)\s*-->$')
 LINK = re.compile(r'!?\[(?:[^\]\[]|\[[^\]]*\])*\]\(\s*<?([^)\s>]+)>?(?:\s+"[^"]*")?\s*\)')
 #: seconds a ``run`` block may take (a command that runs longer belongs in ``parse``)
-RUN_TIMEOUT_S = 120.0
+RUN_TIMEOUT_S = 300.0
 #: trees a command may read from the repository root (the scratch root links to them)
 SHARED_TREES = ('config', 'scripts', 'launch', 'bench', 'test', 'shimmy_ros', 'setup.py',
                 'package.xml', 'rosdep.yaml', 'rosdoc2.yaml', 'README.md')
@@ -111,21 +113,32 @@ def anchors(page: Path) -> set:
 
 # -- the build and the links --------------------------------------------------------------------
 
+def _readme_docs_block():
+    """The README's block that builds the documents (a ``run`` block of its own)."""
+    (block,) = [(line, body) for mode, line, body in bash_blocks(REPO / 'README.md')
+                if mode == 'run' and any('-m sphinx' in c for c in commands(body))]
+    return block
+
+
 def test_the_docs_build_with_sphinx_with_warnings_as_errors(tmp_path):
-    result = subprocess.run(
-        [sys.executable, '-m', 'sphinx', '-W', '--keep-going', '-q', '-b', 'html',
-         '-d', str(tmp_path / 'doctrees'), str(REPO / 'docs'), str(tmp_path / 'html')],
-        capture_output=True, text=True, timeout=300)
+    # the README's own command, run as written from a scratch copy of the repository root
+    line, body = _readme_docs_block()
+    (command,) = commands(body)
+    assert ' -W ' in command and command.split('#')[0].split()[-1] == 'docs/_build/html'
+    root = _scratch_root(tmp_path)
+    result = subprocess.run(['bash', '-c', 'set -euo pipefail\n' + command], cwd=root,
+                            capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     assert result.returncode == 0, result.stdout + result.stderr
-    html = {p.stem for p in (tmp_path / 'html').glob('*.html')}
+    out = root / 'docs' / '_build' / 'html'
+    html = {p.stem for p in out.glob('*.html')}
     # every page is built, and the index's glob toctree lists every page
     assert {p.stem for p in PAGES[1:]} <= html
-    index = (tmp_path / 'html' / 'index.html').read_text()
+    index = (out / 'index.html').read_text()
     for page in PAGES[1:]:
         if page.stem != 'index':
             assert f'href="{page.stem}.html"' in index, page.name
     # the equations came out as math, not as dollar signs
-    assert 'class="math' in (tmp_path / 'html' / 'model.html').read_text()
+    assert 'class="math' in (out / 'model.html').read_text()
 
 
 def test_rosdoc2_finds_the_sphinx_project_in_docs():
@@ -221,23 +234,60 @@ def _flatten(table, prefix=''):
             yield f'{prefix}{key}'
 
 
+class _Parsed(Exception):
+    """Raised by the patched parse_args: the arguments were accepted, nothing else ran."""
+
+
+def _parse_only(run, argv0: str, argv):
+    """Call ``run()`` (a program's main) with argv; stop it as soon as argparse accepted it."""
+    original = argparse.ArgumentParser.parse_args
+
+    def parse_args(self, args=None, namespace=None):
+        raise _Parsed(original(self, args, namespace))
+
+    saved = sys.argv
+    sys.argv = [argv0] + list(argv)
+    argparse.ArgumentParser.parse_args = parse_args
+    try:
+        run()
+    except _Parsed:
+        return
+    except SystemExit as exc:
+        raise AssertionError(f'{argv0} {shlex.join(argv)}: refused (exit {exc.code})')
+    finally:
+        argparse.ArgumentParser.parse_args = original
+        sys.argv = saved
+    raise AssertionError(f'{argv0}: reached no argument parser')
+
+
 def _parse_console_script(name: str, argv):
     """Give argv to the tool's own parser (nothing runs); nodes' --ros-args are checked."""
-    module = importlib.import_module(SCRIPTS[name].split(':')[0])
     if name in NODE_TABLES:
         _check_ros_args(name, argv, REPO)
         return
+    # what each tool's main does first (run_tool would catch the stop below)
+    module = importlib.import_module(SCRIPTS[name].split(':')[0])
     ros = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-    try:
-        module.build_parser().parse_args(argv[:ros])
-    except SystemExit as exc:
-        raise AssertionError(f'{name} {shlex.join(argv)}: refused (exit {exc.code})')
+    _parse_only(lambda: module.build_parser().parse_args(argv[:ros]), name, argv[:ros])
+
+
+def _simple_commands(command: str):
+    """The words of each simple command of a line (split at ;, &&, ||, |, &; no comment)."""
+    lexer = shlex.shlex(command, posix=True, punctuation_chars=True)
+    lexer.whitespace_split = True
+    words = []
+    for token in lexer:
+        if token and set(token) <= set(';&|'):
+            yield words
+            words = []
+        else:
+            words.append(token)
+    yield words
 
 
 def _parse(command: str, where: str):
     """Check one command without running it."""
-    for part in re.split(r'\s*(?:&&|\|\||;|\|)\s*', command.rstrip('& ')):
-        words = shlex.split(part, comments=True)
+    for words in _simple_commands(command):
         while words and re.match(r'^[A-Z_][A-Z0-9_]*=', words[0]):
             words.pop(0)
         if not words or words[0] == 'export':
@@ -251,12 +301,15 @@ def _parse(command: str, where: str):
             assert (Path(sys.executable).parent / program).exists(), f'{where}: no {program}'
             if program == 'python' and args[:1] == ['-m']:
                 assert importlib.util.find_spec(args[1]), f'{where}: no module {args[1]}'
+                if args[1].startswith('shimmy_ros.'):        # ours: its parser too
+                    _parse_only(lambda: runpy.run_module(args[1], run_name='__main__'),
+                                args[1], args[2:])
                 continue
             if program == 'python':
-                assert (REPO / args[0]).is_file(), f'{where}: no script {args[0]}'
-                result = subprocess.run([sys.executable, args[0]] + args[1:] + ['--help'],
-                                        cwd=REPO, capture_output=True, text=True, timeout=120)
-                assert result.returncode == 0, f'{where}: {result.stderr}'
+                script = REPO / args[0]
+                assert script.is_file(), f'{where}: no script {args[0]}'
+                _parse_only(lambda: runpy.run_path(str(script), run_name='__main__'),
+                            args[0], args[1:])
                 continue
         elif (Path(sys.executable).parent / program).exists():
             continue                                      # a program of the environment
@@ -354,7 +407,8 @@ def test_the_parse_check_refuses_what_the_programs_refuse():
         _check_jazzy('ros2 launch shimmy_ros closed_loop.launch.py gian:=2.0', 'test')
 
 
-RUN_BLOCKS = [(page, line, body) for page, mode, line, body in _all_blocks() if mode == 'run']
+RUN_BLOCKS = [(page, line, body) for page, mode, line, body in _all_blocks() if mode == 'run'
+              and (page.name, line) != ('README.md', _readme_docs_block()[0])]  # built above
 
 
 @pytest.mark.parametrize('page,line,body', RUN_BLOCKS,
