@@ -64,8 +64,9 @@ def test_growth_at_30_m_s_falls_monotonically_with_gear_length_04_to_10_m(gear):
 
 
 def test_gear_length_trend_does_not_reach_down_to_03_m(gear):
-    # the documented limit (docs/default_gear.md, paper.GEAR_LENGTH_TREND_RANGE_M): below the plausible
-    # range the growth rate at 30 m/s rises with gear length, so the stated range starts at 0.4
+    # the documented limit (docs/default_gear.md, paper.GEAR_LENGTH_TREND_RANGE_M): below the
+    # plausible range the growth rate at 30 m/s rises with gear length, so the stated range
+    # starts at 0.4
     growth = [stability.least_stable(gear.replace(gear_length_m=x), 30.0).real
               for x in (0.3, 0.4)]
     assert growth[0] < growth[1]
