@@ -5,7 +5,7 @@ The seed paper takes its parameters from a table that is not available, so the d
 is identified: parameters with a direct engineering estimate are fixed at it (``ESTIMATES``,
 the wheel and tire polar inertias computed by :func:`polar_inertias` from a stated mass
 breakdown of a 5.00-5 wheel and tire), and the twelve that govern the shimmy mode
-(``IDENTIFIED``) are searched inside their plausible ranges (``shared/notes/model.md``) so
+(``IDENTIFIED``) are searched inside their plausible ranges (``docs/default_gear.md``) so
 that the model reproduces what the paper reports, findings 4-6 as trends over a range:
 
 1. critical velocity 61 km/h with the gyroscopic couples;
@@ -437,7 +437,7 @@ def identify(start=None, maxiter=MAXITER, verbose=True, must_tune=True):
     return params, provenance
 
 
-# How far down the gear-length trend can reach (README, "The model") ------------------------
+# How far down the gear-length trend can reach (docs/default_gear.md) -------------------------
 
 def peak_gear_length(params, lengths=np.arange(0.2, 1.0 + 1e-9, 0.005)):
     """The gear length at which the 30 m/s growth rate of ``params`` peaks, m."""

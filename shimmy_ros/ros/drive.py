@@ -6,8 +6,8 @@ reference clock into periods: the steady clock (real time, :meth:`Drive.paced_lo
 due on the grid of :class:`~shimmy_ros.core.run.pacing.Pacer`; each due period is run (one
 compiled call), published and recorded, or held (paused, diverged); backlogs beyond
 ``max_catch_up_s`` and ``/clock`` jumps are handled, logged and told to a replay as
-events. What each mode does on pause, reset, divergence and clock jumps is in the README
-("Modes and clocks").
+events. What each mode does on pause, reset, divergence and clock jumps is in
+docs/node.md ("Modes and clocks").
 
 The mixin reads the node's ``session``, ``pacer``, ``timing``, ``outputs``, ``recorder``,
 ``p`` (parameters), ``log`` and calls its ``_event`` and ``_poll_inputs``.

@@ -5,7 +5,7 @@ configuration (:mod:`.node_params`), input topics taken with bounded work per ti
 (:mod:`.inputs`), a reference clock (the steady clock, or ``/clock``) -> publish periods and
 their stamps (:mod:`~shimmy_ros.core.run.pacing`), one compiled call per period -> both
 output messages encoded into reusable buffers, published and recorded byte for byte
-(:mod:`.outputs`). See the README for topics, parameters, services, modes and what each
+(:mod:`.outputs`). See docs/node.md for topics, parameters, services, modes and what each
 mode does on pause, reset, divergence and clock jumps.
 """
 

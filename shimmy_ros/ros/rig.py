@@ -17,7 +17,7 @@
   than ``actuator.lockstep_timeout_s`` is given up: counted, logged, recorded as a
   ``lockstep_timeout`` event, and the run goes on with what the actuator has.
 
-The protocol of the pair, step by step, is in the README ("Closing the loop").
+The protocol of the pair, step by step, is in docs/closed_loop.md.
 """
 
 import struct

@@ -20,7 +20,7 @@ EPILOG = """examples:
   shimmy_study tolerances.yaml -o mc/ --workers 1         # in this process, no cluster
   shimmy_study tolerances.yaml -o mc/ --resume            # complete an interrupted study
   shimmy_study tolerances.yaml --check                    # validate, print the plan only
-  dask scheduler --host HOST &                            # on a cluster (see the README):
+  dask scheduler --host HOST &                            # on a cluster (docs/studies.md):
   dask worker tcp://HOST:8786 --nthreads 1 --nworkers 8 &
   shimmy_study tolerances.yaml -o mc/ --scheduler tcp://HOST:8786
 

@@ -53,7 +53,7 @@ def _peak(params: GearParameters, speed: float, t_from: float) -> float:
 
 
 def check_findings(params: GearParameters) -> List[Finding]:
-    """Evaluate the six findings of the paper (``shared/notes/model.md``) on ``params``.
+    """Evaluate the six findings of the paper (``docs/model.md``) on ``params``.
 
     They are the paper's findings, so they are evaluated with the paper's tire law, eq (10)
     (``tire_law`` paper_cubic), whatever the set's law; the linear ones do not depend on it.
@@ -129,8 +129,8 @@ MASS_TREND_FACTORS = (0.7, 1.5)
 WHEEL_INERTIA_TREND_FACTORS = (0.25, 1.5)
 #: Finding 6 over a range: the growth rate of the least stable mode at 30 m/s falls as the
 #: gear length rises, for l_g from 0.4 m to 1.0 m (Fig 4b): the whole plausible range of a
-#: light nose gear (``shared/notes/model.md``). It does not hold from 0.3 m for any set found
-#: inside the plausible ranges (see the README, "The model").
+#: light nose gear (``docs/default_gear.md``). It does not hold from 0.3 m for any set found
+#: inside the plausible ranges (see docs/default_gear.md).
 GEAR_LENGTH_TREND_RANGE_M = (0.4, 1.0)
 #: Default number of points of each curve (the tests use more).
 TREND_POINTS = {4: 9, 5: 6, 6: 11}

@@ -10,7 +10,7 @@ elevation under the tire q (m) and its time rate q_dot (m/s), and an external mo
 the strut (swivel) axis M_a (N m, in the sense of psi: an actuator or a shimmy damper), the
 right-hand side of eq (8). The paper's z_g is q.
 
-Equations, as resolved in ``shared/notes/model.md``:
+Equations, as resolved in ``docs/model.md`` (written out there in LaTeX):
 
 * torsion, eq (8), with n = e (the caster length) and the external moment M_a on its
   right-hand side (zero in the paper);

@@ -2,8 +2,8 @@
 
 Every field carries, in its metadata, the paper's symbol, the unit, the equations it
 enters, the physical constraint it must satisfy and the plausible range for a light
-aircraft nose gear (``shared/notes/model.md``). The nomenclature table in the README is
-generated from the same metadata (:func:`nomenclature_rows`).
+aircraft nose gear (``docs/default_gear.md``). The nomenclature table of ``docs/model.md``
+shows the same metadata (:func:`nomenclature_rows`).
 
 Validation happens once, in ``__post_init__``: unknown keys, missing keys, wrong types,
 non-finite and non-physical values raise :class:`ParameterError` naming key and value.
@@ -449,7 +449,7 @@ def apply_overrides(params: GearParameters, overrides: Iterable[str]) -> GearPar
 
 
 def nomenclature_rows() -> List[Tuple[str, str, str, str, str]]:
-    """Return (symbol, name, unit, equations, description) rows for the README table."""
+    """Return (symbol, name, unit, equations, description) rows for the docs/model.md table."""
     return [(f.metadata['symbol'], f.name, f.metadata['unit'], f.metadata['equations'],
              f.metadata['description']) for f in dataclasses.fields(GearParameters)]
 

@@ -1,6 +1,6 @@
 """The study specification: a YAML file, validated as a whole before any work starts.
 
-Example (every key is described in the README, section "Design studies")::
+Example (every key is described in docs/studies.md)::
 
     name: damper_tolerances
     base: light_aircraft_nose_gear.yaml     # gear file (relative to this file); default: shipped
