@@ -150,9 +150,10 @@ def test_rosdoc2_finds_the_sphinx_project_in_docs():
     assert (REPO / builder['sphinx']['sphinx_sourcedir'] / 'conf.py').is_file()
 
 
-def test_every_relative_link_and_anchor_resolves():
+def broken_links(pages, root=REPO):
+    """Return (links checked, the broken ones) of the pages' relative links and anchors."""
     broken, checked = [], 0
-    for page in PAGES:
+    for page in pages:
         for number, line in _outside_code(page.read_text()):
             for target in LINK.findall(re.sub(r'`[^`]*`', '', line)):
                 if re.match(r'^[a-z][a-z0-9+.-]*:', target):     # http:, https:, mailto:
@@ -160,13 +161,31 @@ def test_every_relative_link_and_anchor_resolves():
                 checked += 1
                 path, _, anchor = target.partition('#')
                 file = (page.parent / path).resolve() if path else page
-                where = f'{page.relative_to(REPO)}:{number}: {target}'
-                if not file.exists() or REPO not in file.parents:
+                where = f'{page.relative_to(root)}:{number}: {target}'
+                if not file.exists() or root not in file.parents:
                     broken.append(f'{where} (no such file in the repository)')
                 elif anchor and (file.suffix != '.md' or anchor not in anchors(file)):
                     broken.append(f'{where} (no heading with that anchor)')
+    return checked, broken
+
+
+def test_every_relative_link_and_anchor_resolves():
+    checked, broken = broken_links(PAGES)
     assert not broken, '\n'.join(broken)
     assert checked >= 20
+
+
+def test_the_link_check_finds_a_missing_file_and_a_missing_anchor(tmp_path):
+    assert slug('The node: `gear_sim`') == 'the-node-gear_sim'
+    assert slug('Closing the loop: actuator, sensors and `shimmy_damper`') == \
+        'closing-the-loop-actuator-sensors-and-shimmy_damper'
+    (tmp_path / 'a.md').write_text('# A page\n\n## Its part\n\n[ok](b.md#b-page) [ok](#its-part)'
+                                   ' [bad](b.md#nowhere) [bad](c.md) [bad](../outside.md)\n'
+                                   '```bash\n[not a link](d.md)\n```\n')
+    (tmp_path / 'b.md').write_text('# B page\n')
+    (tmp_path.parent / 'outside.md').write_text('# Outside\n')
+    checked, broken = broken_links([tmp_path / 'a.md'], root=tmp_path)
+    assert checked == 5 and len(broken) == 3, broken
 
 
 def test_the_readme_figure_is_a_png_in_docs_drawn_by_a_script_of_the_repository():
@@ -293,6 +312,8 @@ def _parse(command: str, where: str):
         if not words or words[0] == 'export':
             continue
         program, args = words[0], words[1:]
+        if program in ('python', 'python3'):      # the environment's (first on PATH in run)
+            program = '.venv/bin/python'
         if program.startswith('.venv/bin/'):
             program = program[len('.venv/bin/'):]
             if program in SCRIPTS:
@@ -416,7 +437,8 @@ RUN_BLOCKS = [(page, line, body) for page, mode, line, body in _all_blocks() if 
 def test_every_run_block_runs_from_the_repository_root(tmp_path, page, line, body):
     root = _scratch_root(tmp_path)
     script = 'set -euo pipefail\n' + '\n'.join(commands(body)) + '\n'
-    env = dict(os.environ, MPLBACKEND='Agg')
+    env = dict(os.environ, MPLBACKEND='Agg',
+               PATH=f'{root / ".venv" / "bin"}{os.pathsep}{os.environ["PATH"]}')
     result = subprocess.run(['bash', '-c', script], cwd=root, env=env, capture_output=True,
                             text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, (f'{_where(page, line)} exit {result.returncode}\n'
