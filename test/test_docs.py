@@ -35,6 +35,7 @@ import yaml
 from conftest import REPO
 from rosutil import wait_for_output
 from shimmy_ros.core.control.damper import DAMPER_PARAMS
+from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.physics.parameters import field_names
 from shimmy_ros.core.run.settings import NODE_PARAMS
 
@@ -352,6 +353,21 @@ def _check_jazzy(command: str, where: str):
                               (REPO / 'launch' / words[3]).read_text())
         for argument in words[4:]:
             assert argument.split(':=')[0] in declared, f'{where}: no launch argument'
+    elif words[:2] == ['ros2', 'topic']:
+        topics = {t.name.replace('~/', '/gear_sim/').lstrip('/'): t.type_name
+                  for t in msgs.TOPICS.values()}
+        name = next(w for w in words[3:] if not w.startswith('-')).lstrip('/')
+        assert name in topics, f'{where}: gear_sim has no topic {words[3]}'
+        if words[2] == 'pub':
+            typed = [w for w in words[4:] if '/msg/' in w]
+            assert typed == [topics[name]], f'{where}: {words[3]} is a {topics[name]}'
+    elif words[:3] == ['ros2', 'service', 'call']:
+        source = (REPO / 'shimmy_ros' / 'ros' / 'gear_sim.py').read_text()
+        service = words[3].replace('/gear_sim/', '~/')
+        match = re.search(r"create_service\((\w+), '" + re.escape(service) + "'", source)
+        assert match and words[4].endswith('/' + match.group(1)), f'{where}: {words[3]}'
+    elif words[:2] == ['ros2', 'param']:
+        assert words[3] == '/gear_sim' and words[4] in NODE_TABLES['gear_sim'], where
     elif 'colcon build' in command:
         assert 'colcon' in (REPO / 'test' / 'test_ros2_run.py').read_text(), where
     elif 'rosdep.yaml' in command:
@@ -424,8 +440,14 @@ def test_the_parse_check_refuses_what_the_programs_refuse():
                     '.venv/bin/no_such_tool'):
         with pytest.raises(AssertionError):
             _parse(command, 'test')
-    with pytest.raises(AssertionError):
-        _check_jazzy('ros2 launch shimmy_ros closed_loop.launch.py gian:=2.0', 'test')
+    for command in ('ros2 launch shimmy_ros closed_loop.launch.py gian:=2.0',
+                    'ros2 run shimmy_ros gear_sim --ros-args -p velocity.constant:=3.0',
+                    'ros2 topic echo /gear_state',
+                    'ros2 topic pub /velocity geometry_msgs/msg/Twist "{}"',
+                    'ros2 service call /gear_sim/disturb std_srvs/srv/SetBool',
+                    'ros2 param set /gear_sim velocity.constant 20.0'):
+        with pytest.raises(AssertionError):
+            _check_jazzy(command, 'test')
 
 
 RUN_BLOCKS = [(page, line, body) for page, mode, line, body in _all_blocks() if mode == 'run'
