@@ -8,12 +8,14 @@
   ``<!-- commands: MODE -->`` just before the block says (docs/writing_docs.md):
   ``run`` (the default) runs the block for real from a scratch copy of the repository root,
   where ``.venv/bin/*`` run this tree's code; ``parse`` gives each command's arguments to the
-  program's own parser (console scripts in this process, scripts with ``--help`` appended)
-  and runs nothing; ``jazzy`` (needs ROS 2 from apt) checks that what ``ros2 run`` and
-  ``ros2 launch`` name exists here, with its arguments (colcon build itself is
-  test/test_ros2_run.py); ``ci`` is the README's first block: both lines start with
-  scripts/setup.sh, the test line is .ci/run's own, and the node line is started as written
-  (on this test's domain) and stopped with Ctrl-C.
+  program's own argparse parser, in this process, and stops the program there (a script's or
+  module's top level runs up to its parse_args; the files it names need not exist), and a
+  node's --ros-args to its parameter declarations; ``jazzy`` (needs ROS 2 from apt) checks
+  that what ``ros2 run``, ``ros2 launch``, ``ros2 topic``, ``ros2 service`` and ``ros2 param``
+  name exists here, with its arguments (colcon build itself is test/test_ros2_run.py);
+  ``ci`` is the README's first block: both lines start with scripts/setup.sh, the test line
+  is .ci/run's own, and the node line is started as written (on this test's domain) and
+  stopped with Ctrl-C.
 """
 
 import argparse
