@@ -30,8 +30,8 @@ import datetime
 import hashlib
 import json
 import os
-import re
 from pathlib import Path
+import re
 import shutil
 import subprocess
 import sys
@@ -162,8 +162,11 @@ def case_constants(name: str, gear_file: Path = GEAR_FILE):
 
 
 def _read_b(path: Path):
-    """Rows of an AUTO b-file (fort.7): dicts with branch, point, type, label, stable, and
-    the columns by header name."""
+    """Rows of an AUTO b-file (fort.7), as dicts.
+
+    Each row: branch, point, type (HB, LP, TR, ...), label, stable (AUTO's sign of the point
+    number) and the columns by their header names.
+    """
     rows, names = [], None
     for line in path.read_text().splitlines():
         parts = line.split()

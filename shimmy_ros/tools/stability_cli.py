@@ -254,7 +254,9 @@ def print_limit_cycles(lc: dict, out) -> None:
     print(f'  folds           {folds}', file=out)
     others = [c for c in lc['stability_changes'] if c['kind'] != 'fold']
     if others:
-        text = ', '.join(f'{c["kind"]} near {c["speed_m_s"]:.2f} m/s' for c in others)
+        text = ', '.join(f'{c["kind"]} {"at" if c["located"] else "near"} '
+                         f'{c["speed_m_s"]:.3f} m/s (|mu| {c["multiplier_abs"]:.4f})'
+                         for c in others)
         print(f'  other changes   {text}', file=out)
     low = lc['lowest_stable_speed_m_s']
     print(f'  sustained shimmy (a stable cycle) from '

@@ -18,9 +18,13 @@ This module finds them for a gear rolling at constant speed on a flat runway.
   the critical eigenvector (two small cycles at fixed amplitude, which also classify the Hopf
   point: v - v_c = k A^2 near it, supercritical when the cycles exist on the unstable side)
   and followed by pseudo-arclength continuation in (x0, T, v), with step control, up to the
-  top of the speed range. Folds (turning points in speed, where a multiplier crosses +1)
-  are located by a secant on the speed component of the tangent; other losses of stability
-  (a multiplier leaving through -1: period doubling; a complex pair: torus) are reported.
+  top of the speed range. Special points are located *on* the branch, not interpolated
+  between its points (:mod:`special_points`): folds (turning points in speed, where a
+  multiplier crosses +1) as the zero of the speed component of the tangent, other changes
+  of stability (a multiplier leaving through -1: period doubling; a complex pair: torus) as
+  the zero of the crossing multiplier's log-modulus, each trial point corrected onto the
+  branch. The located points become points of the branch. AUTO-07p, an independent code,
+  is the oracle of all of these (``auto/dsj2023/``, ``docs/auto_oracle.md``).
 * **Brute force** (:func:`sweep`): time simulation with the fixed-step simulator, speed by
   speed, each speed starting from the previous end state; the settled amplitude at each.
 
@@ -36,7 +40,7 @@ import warnings
 import numpy as np
 from scipy import linalg
 
-from shimmy_ros.core.analysis import oscillation, stability
+from shimmy_ros.core.analysis import oscillation, special_points, stability
 from shimmy_ros.core.errors import ConvergenceError, InputError
 from shimmy_ros.core.physics import model
 from shimmy_ros.core.physics.compiled import njit
@@ -286,18 +290,29 @@ class Fold:
 
 @dataclasses.dataclass(frozen=True)
 class StabilityChange:
-    """Where the cycles gain or lose stability along the branch (between two points)."""
+    """Where the cycles gain or lose stability along the branch, located on it.
+
+    A fold is the located fold (:func:`_locate_fold`); any other change is the zero of the
+    crossing multiplier's log-modulus, solved on the branch between the two branch points
+    that bracket it (:mod:`special_points`).
+    """
 
     speed_m_s: float
     psi_amplitude_rad: float
     kind: str           #: 'fold' (+1), 'period_doubling' (-1) or 'torus' (complex pair)
     multiplier: complex
+    #: True when the cycles on one side of the point are stable (it bounds a stable part)
+    bounds_stable: bool = False
+    #: True when located on the branch (test function solved to zero); False: interpolated
+    located: bool = False
 
     def to_dict(self) -> Dict[str, Any]:
         """JSON-ready form."""
         return {'speed_m_s': self.speed_m_s, 'psi_amplitude_rad': self.psi_amplitude_rad,
                 'kind': self.kind,
-                'multiplier': [float(self.multiplier.real), float(self.multiplier.imag)]}
+                'multiplier': [float(self.multiplier.real), float(self.multiplier.imag)],
+                'multiplier_abs': abs(self.multiplier),
+                'bounds_stable': self.bounds_stable, 'located': self.located}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -336,8 +351,13 @@ class Branch:
 
     @property
     def lowest_stable_speed_m_s(self) -> Optional[float]:
-        """Lowest speed with a stable cycle on the branch (sustained shimmy), m/s."""
+        """Lowest speed of the stable part of the branch (sustained shimmy), m/s.
+
+        The lowest stable cycle, or the located special point (a fold, a torus point) where
+        a stable part of the branch begins, when that is lower.
+        """
         stable = [c.speed_m_s for c in self.cycles if c.stable]
+        stable += [c.speed_m_s for c in self.changes if c.bounds_stable]
         return min(stable) if stable else None
 
     def cycle_at(self, speed_m_s: float, stable_only: bool = True) -> Optional[LimitCycle]:
@@ -736,23 +756,34 @@ def continue_branch(params: GearParameters, speed_limit_m_s: float = 150.0,
             frac = (speed_limit_m_s - u[N_STATES + 1]) / (v - u[N_STATES + 1])
             guess = u + frac * (u_new - u)
             guess[N_STATES + 1] = speed_limit_m_s
+            beyond = prob.cycle(x0, v, period, n, mono, it)
+            cycles.extend(c for c in _locate_changes(cont, u, t, ds, n, dg, cycles[-1],
+                                                     beyond, None, changes)
+                          if c.speed_m_s <= speed_limit_m_s)
             try:
                 cycles.append(find_limit_cycle(params, speed_limit_m_s, guess[:N_STATES],
                                                guess[N_STATES], n, prob.scale))
             except ConvergenceError:
                 pass
             end = 'speed limit'
-            _record_change(cycles, changes)
             break
-        dg = dg_new
         cyc = prob.cycle(x0, v, period, n, mono, it)
+        fold_cycle = None
+        if (t_new[-1] > 0.0) != (t[-1] > 0.0):
+            located = _locate_fold(cont, u, t, t_new[-1], ds, n, dg, prob)
+            if located is None:
+                folds.append(Fold(float(v), cyc.psi_amplitude_rad, cyc.frequency_hz))
+            else:
+                fold_cycle = located
+                folds.append(Fold(located.speed_m_s, located.psi_amplitude_rad,
+                                  located.frequency_hz))
+        # the special points between the last point and this one, located on the branch
+        cycles.extend(_locate_changes(cont, u, t, ds, n, dg, cycles[-1], cyc, fold_cycle,
+                                      changes))
+        dg = dg_new
         cycles.append(cyc)
         us.append(u_new)
         tangents.append(t_new)
-        if (t_new[-1] > 0.0) != (t[-1] > 0.0):
-            folds.append(_locate_fold(cont, us[-2], tangents[-2], ds, n, prob) or
-                         Fold(float(v), cyc.psi_amplitude_rad, cyc.frequency_hz))
-        _record_change(cycles, changes)
         if cyc.psi_max_rad > model.RUNAWAY_LIMITS[State.PSI]:
             end = "left the model's range (|psi| > pi/2)"
             break
@@ -770,60 +801,78 @@ def continue_branch(params: GearParameters, speed_limit_m_s: float = 150.0,
     return Branch(hopf, cycles, folds, changes, float(speed_limit_m_s), end)
 
 
-def _record_change(cycles: List[LimitCycle], changes: List[StabilityChange]) -> None:
-    """Append a StabilityChange when the last two cycles differ in unstable multipliers."""
-    if len(cycles) < 2:
-        return
-    a, b = cycles[-2], cycles[-1]
-    if _unstable_count(a) == _unstable_count(b):
-        return
-    mu = min(b.multipliers, key=lambda m: abs(abs(m) - 1.0))
-    la, lb = math.log(max(a.max_multiplier, 1e-300)), math.log(max(b.max_multiplier, 1e-300))
-    frac = la / (la - lb) if la != lb else 0.5
-    frac = min(max(frac, 0.0), 1.0)
-    changes.append(StabilityChange(
-        a.speed_m_s + frac * (b.speed_m_s - a.speed_m_s),
-        a.psi_amplitude_rad + frac * (b.psi_amplitude_rad - a.psi_amplitude_rad),
-        _kind_of(complex(mu)), complex(mu)))
+def _crossing_index(a: LimitCycle, b: LimitCycle) -> Optional[int]:
+    """Rank (by modulus) of the multiplier that crosses the unit circle from a to b."""
+    ca, cb = _unstable_count(a), _unstable_count(b)
+    return None if ca == cb else min(ca, cb)
 
 
-def _locate_fold(cont: _Continuation, u, t, ds, n, prob) -> Optional[Fold]:
-    """Refine a fold between u (tangent t) and the point ds further: secant on dv/ds = 0.
+def _ranked(cyc: LimitCycle, index: int) -> complex:
+    order = np.argsort(-np.abs(cyc.multipliers), kind='stable')
+    return complex(cyc.multipliers[order[index]])
 
-    Returns the corrected point with the smallest speed component of the tangent, or None
-    when no correction converges (the caller then keeps the branch point as the fold).
+
+def _locate_changes(cont: '_Continuation', u, t, ds, n, dg, a: LimitCycle, b: LimitCycle,
+                    fold_cycle: Optional[LimitCycle],
+                    changes: List[StabilityChange]) -> List[LimitCycle]:
+    """Locate a change of stability between branch points a (at u, tangent t) and b.
+
+    b is the point ``ds`` of scaled arclength further along t. When the number of
+    multipliers outside the unit circle differs between them, the crossing multiplier's
+    log-modulus is solved to zero on the branch (:func:`special_points.bracketed_root`
+    over the arclength, each trial point corrected onto the branch); at a fold located in the
+    same step the change is the fold. Appends the StabilityChange and returns the located
+    cycle (to insert into the branch between a and b), or nothing.
+    """
+    index = _crossing_index(a, b)
+    if index is None:
+        return []
+    if fold_cycle is not None:
+        mu = _ranked(fold_cycle, index) if index < fold_cycle.multipliers.size else 1.0 + 0j
+        changes.append(StabilityChange(fold_cycle.speed_m_s, fold_cycle.psi_amplitude_rad,
+                                       'fold', mu, index == 0, True))
+        return [fold_cycle]
+
+    def test(step):
+        res = cont.correct(u + step * cont.s * t, t, n, dg)
+        if res is None:
+            return None
+        u_s, _, mono, it = res
+        cyc = cont.prob.cycle(u_s[:N_STATES], u_s[N_STATES + 1], u_s[N_STATES], n, mono, it)
+        return special_points.crossing_test_function(cyc.multipliers, index), cyc
+
+    f_a = special_points.crossing_test_function(a.multipliers, index)
+    f_b = special_points.crossing_test_function(b.multipliers, index)
+    step, _, cyc = special_points.bracketed_root(test, 0.0, ds, f_a, f_b, b)
+    located = cyc is not b
+    if not located:            # nothing solved between: the change at the nearer point
+        cyc = a if abs(f_a) < abs(f_b) else b
+    mu = _ranked(cyc, index)
+    changes.append(StabilityChange(cyc.speed_m_s, cyc.psi_amplitude_rad, _kind_of(mu), mu,
+                                   index == 0, located))
+    return [cyc] if located else []
+
+
+def _locate_fold(cont: _Continuation, u, t, dv_end, ds, n, dg, prob) -> Optional[LimitCycle]:
+    """Locate a fold between u (tangent t) and the point ds further along t.
+
+    The fold is the zero of the speed component of the tangent (``dv_end`` at the far
+    point), solved on the branch. Returns the cycle at the fold, or None when no trial point
+    converges (the caller then keeps the branch point as the fold).
     """
 
-    def solve(step):
-        res = cont.correct(u + step * cont.s * t, t, n)
+    def test(step):
+        res = cont.correct(u + step * cont.s * t, t, n, dg)
         if res is None:
-            return None, None
+            return None
         tan = cont.tangent(res[1], t)
-        return (res, tan[-1]) if tan is not None else (None, None)
+        return (float(tan[-1]), res) if tan is not None else None
 
-    lo, hi = 0.0, ds
-    f_lo = t[-1]
-    best, f_hi = solve(ds)
+    _, _, best = special_points.bracketed_root(test, 0.0, ds, float(t[-1]), float(dv_end))
     if best is None:
         return None
-    f_best = f_hi
-    for _ in range(6):
-        if f_lo == f_hi or abs(f_best) < 1e-6:
-            break
-        mid = lo - f_lo * (hi - lo) / (f_hi - f_lo)
-        mid = min(max(mid, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
-        res, f_mid = solve(mid)
-        if res is None:
-            break
-        if abs(f_mid) < abs(f_best):
-            best, f_best = res, f_mid
-        if (f_mid > 0.0) == (f_lo > 0.0):
-            lo, f_lo = mid, f_mid
-        else:
-            hi, f_hi = mid, f_mid
     u_f = best[0]
-    cyc = prob.cycle(u_f[:N_STATES], u_f[N_STATES + 1], u_f[N_STATES], n, best[2], best[3])
-    return Fold(cyc.speed_m_s, cyc.psi_amplitude_rad, cyc.frequency_hz)
+    return prob.cycle(u_f[:N_STATES], u_f[N_STATES + 1], u_f[N_STATES], n, best[2], best[3])
 
 
 # brute force -----------------------------------------------------------------------------------
@@ -906,13 +955,17 @@ def cycles_at(params: GearParameters, branch: Branch,
     """Every cycle of the branch at each of the given speeds, solved there by shooting.
 
     Where the branch folds, one speed has several cycles (one per crossing). The guess is
-    interpolated between the two branch points that bracket the speed.
+    interpolated between the two branch points that bracket the speed; the located special
+    points (folds, torus points) are branch points, so a speed just above a fold is
+    bracketed by the fold and its neighbours on both sides.
     """
     out: List[LimitCycle] = []
     pts = branch.cycles
     for v in speeds_m_s:
-        for a, b in zip(pts, pts[1:]):
+        for index, (a, b) in enumerate(zip(pts, pts[1:])):
             if not (min(a.speed_m_s, b.speed_m_s) <= v <= max(a.speed_m_s, b.speed_m_s)):
+                continue
+            if index > 0 and v == a.speed_m_s:      # the previous pair ended there: once
                 continue
             if a.speed_m_s == b.speed_m_s:
                 frac = 0.0
