@@ -246,7 +246,9 @@ def run_case(name: str, exe: Path, work: Path, gear_file: Path = GEAR_FILE) -> d
     out['folds'] = [point(r) for r in rows if r['type'] == 'LP']
     out['torus'] = [point(r) for r in rows if r['type'] == 'TR']
     out['period_doubling'] = [point(r) for r in rows if r['type'] == 'PD']
-    out['cycles'] = [point(r) for r in rows if r['type'] == 'UZ']
+    listed = CASES[name]['speeds_m_s']        # not the stop at the end of the branch
+    out['cycles'] = [point(r) for r in rows if r['type'] == 'UZ'
+                     and min(abs(r['PAR(1)'] - v) for v in listed) < 1e-6]
     out['branch_points'] = len(rows)
     out['end_speed_m_s'] = rows[-1]['PAR(1)']
     out['time_s'] = t_eq + t_po

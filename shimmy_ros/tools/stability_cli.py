@@ -111,14 +111,16 @@ def _verdict(real: float) -> str:
     return 'growing' if real > 0.0 else 'decaying'
 
 
-def limit_cycle_analysis(params, max_speed, table_speeds=None):
+def limit_cycle_analysis(params, max_speed, table_speeds=None, branch=None):
     """Return the limit-cycle result (JSON-ready) and the Branch itself (for the figure).
 
-    The result is the branch and a table of cycles at round speeds.
+    The result is the branch and a table of cycles at round speeds. ``branch``: one already
+    continued up to ``max_speed`` (otherwise continued here).
     """
     t0 = time.perf_counter()
     try:
-        branch = limit_cycles.continue_branch(params, max_speed)
+        if branch is None:
+            branch = limit_cycles.continue_branch(params, max_speed)
     except ConvergenceError as exc:      # the linear results stand; say why there is no branch
         return {'error': str(exc), 'hopf': None, 'speed_limit_m_s': max_speed,
                 'table': []}, None
@@ -265,7 +267,7 @@ def print_limit_cycles(lc: dict, out) -> None:
           f'({lc["compute_time_s"]:.2f} s)', file=out)
     print('  speed m/s   km/h  psi amp deg  freq Hz  F_R amp N  max|mu|  stable', file=out)
     for c in lc['table']:
-        print(f'  {c["speed_m_s"]:9.2f} {c["speed_km_h"]:6.1f} {c["psi_amplitude_deg"]:12.3f} '
+        print(f'  {c["speed_m_s"]:9.3f} {c["speed_km_h"]:6.1f} {c["psi_amplitude_deg"]:12.3f} '
               f'{c["frequency_hz"]:8.3f} {c["lateral_force_amplitude_n"]:10.1f} '
               f'{c["max_multiplier"]:8.4f}  {"yes" if c["stable"] else "no"}', file=out)
 
