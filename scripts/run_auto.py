@@ -32,6 +32,7 @@ import json
 import os
 from pathlib import Path
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -202,13 +203,18 @@ def _run(exe: Path, work: Path, constants: str, restart: Path = None):
     if restart is not None:
         shutil.copy(restart, work / 'fort.3')
     env = dict(os.environ, OMP_NUM_THREADS='1')
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _children_cpu_s()
     proc = subprocess.run([str(exe)], input=constants, cwd=work, capture_output=True,
                           text=True, env=env, check=False)
-    elapsed = time.perf_counter() - t0
+    elapsed = (time.perf_counter() - t0, _children_cpu_s() - cpu0)
     if proc.returncode != 0 or not (work / 'fort.7').exists():
         raise RuntimeError(f'AUTO failed (exit {proc.returncode}): {proc.stderr[-500:]}')
     return _read_b(work / 'fort.7'), elapsed
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _amplitude(row) -> float:
@@ -224,7 +230,7 @@ def run_case(name: str, exe: Path, work: Path, gear_file: Path = GEAR_FILE) -> d
     out = {'case': name, 'overrides': CASES[name]['overrides'],
            'constants_equilibrium': eq_text}
     if not hopfs:
-        out.update(hopf=None, time_s=t_eq)
+        out.update(hopf=None, time_s=t_eq[0], cpu_s=t_eq[1])
         return out
     shutil.copy(work / 'fort.8', work / 's.eq')
     po['IRS'] = hopfs[0]['label']
@@ -251,8 +257,8 @@ def run_case(name: str, exe: Path, work: Path, gear_file: Path = GEAR_FILE) -> d
                      and min(abs(r['PAR(1)'] - v) for v in listed) < 1e-6]
     out['branch_points'] = len(rows)
     out['end_speed_m_s'] = rows[-1]['PAR(1)']
-    out['time_s'] = t_eq + t_po
-    out['time_periodic_s'] = t_po
+    out['time_s'] = t_eq[0] + t_po[0]             # wall clock, s
+    out['cpu_s'] = t_eq[1] + t_po[1]              # CPU time of AUTO's processes, s
     return out
 
 
