@@ -77,7 +77,12 @@ def comparison_rows(name, params, branch, auto):
                      f'({"stable" if cyc["stable"] else "unstable"}), rad',
                      mine.psi_amplitude_rad if mine else float('nan'),
                      cyc['psi_amplitude_rad']))
+        FREQUENCIES.append((mine.frequency_hz if mine else float('nan'), cyc['frequency_hz']))
     return rows
+
+
+#: (ours, AUTO's) frequency of every compared cycle, Hz (filled by comparison_rows)
+FREQUENCIES = []
 
 
 def main(argv=None) -> int:
@@ -118,8 +123,9 @@ def main(argv=None) -> int:
                                 f'{best["cpu_s"]:.2f} s (target <= {TARGET_RATIO:g} x)')
             table += comparison_rows(name, params, branch, auto)
     worst = max(abs(o - a) / abs(a) for _, o, a in table)
+    worst_f = max(abs(o - a) / abs(a) for o, a in FREQUENCIES)
     print(f'agreement with AUTO: {len(table)} quantities, largest relative difference '
-          f'{worst:.2e}')
+          f'{worst:.2e}; frequencies of the {len(FREQUENCIES)} cycles: {worst_f:.2e}')
     if args.markdown:
         print('| quantity | ours | AUTO-07p | relative difference |')
         print('|---|---|---|---|')
