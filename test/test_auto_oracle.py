@@ -86,10 +86,15 @@ def test_the_oracle_is_of_this_gear_and_these_equations(oracle):
     assert prov['equations_sha256'] == eq_sha
     assert prov['auto_version'].startswith('AUTO-07p')
     assert set(oracle['cases']) == set(RUNNER.CASES)
+    committed = json.loads(RUNNER.OUTPUT.read_text())
+    for name, case in committed['cases'].items():     # the constants files in the repository
+        for run in ('eq', 'po'):
+            kept = (RUNNER.AUTO_MODEL_DIR / f'c.{name}.{run}').read_text()
+            key = 'constants_equilibrium' if run == 'eq' else 'constants_periodic'
+            assert kept == case[key] == oracle['cases'][name][key]
     if oracle['mode'] == 'committed':
         return
-    committed = json.loads(RUNNER.OUTPUT.read_text())       # live: the file is up to date
-    for name, case in oracle['cases'].items():
+    for name, case in oracle['cases'].items():       # live: the committed output is up to date
         old = committed['cases'][name]
         assert case['hopf']['speed_m_s'] == pytest.approx(old['hopf']['speed_m_s'], rel=1e-6)
         assert [c['psi_amplitude_rad'] for c in case['cycles']] == pytest.approx(
