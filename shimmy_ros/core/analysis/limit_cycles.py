@@ -438,9 +438,13 @@ def continue_branch(params: GearParameters, speed_limit_m_s: float = 150.0,
                 fold_cycle = located
                 folds.append(Fold(located.speed_m_s, located.psi_amplitude_rad,
                                   located.frequency_hz))
-        # the special points between the last point and this one, located on the branch
-        cycles.extend(_locate_changes(cont, u, t, ds, n, dg, cycles[-1], cyc, fold_cycle,
-                                      changes))
+        # the special points between the last point and this one, located on the branch: a
+        # located fold is a point of the branch even when the multipliers' count changes
+        # only at the next step
+        specials = _locate_changes(cont, u, t, ds, n, dg, cycles[-1], cyc, fold_cycle, changes)
+        if fold_cycle is not None and not specials:
+            specials = [fold_cycle]
+        cycles.extend(specials)
         dg = dg_new
         cycles.append(cyc)
         us.append(u_new)
