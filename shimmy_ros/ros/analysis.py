@@ -14,7 +14,6 @@ import threading
 from typing import Optional
 
 from shimmy_ros.core import precompile
-from shimmy_ros.core.analysis import stability
 
 #: The GIL switch interval while the background thread runs, s (Python's default: 5 ms).
 SWITCH_INTERVAL_S = 0.0005
@@ -42,10 +41,10 @@ class BackgroundAnalysis:
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
     def _start_thread(self) -> None:
-        params = self.session.params
+        linear = self.session.linear      # (open or closed loop: the session's analysis)
 
         def compute():
-            self._result = (params, stability.critical_velocity(params))
+            self._result = linear.critical_velocity()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._thread = threading.Thread(target=compute, name='critical velocity', daemon=True)
         self._thread.start()
@@ -63,9 +62,7 @@ class BackgroundAnalysis:
         if self._thread is not None and self._thread.is_alive():
             return False
         sys.setswitchinterval(self._interval)
-        if self._result is not None:
-            self.session.adopt_critical(*self._result)
-        self.ready = True
+        self.ready = True       # (a gear or loop changed meanwhile is computed when asked)
         self.log.info(f'critical velocity {self.session.critical.describe()}')
         return True
 

@@ -6,9 +6,13 @@ What raises the level, and what does not:
 * WARN: periods were skipped (the node fell more than ``max_catch_up_s`` behind, or /clock
   jumped), the real-time factor of the window is off by more than its tolerance, an input
   flood (messages dropped because more arrived than a tick takes), an external velocity
-  older than ``velocity_timeout_s`` while it is the source, a failed recording, a growing
-  shimmy, a gear at rest in an unstable equilibrium, an actuator command that timed out
-  (zero moment applied) and lockstep waits for a command that timed out.
+  older than ``velocity_timeout_s`` while it is the source, a failed recording, a shimmy
+  verdict of :data:`verdict.WARNINGS` (self-excited growth, a limit cycle, a gear at rest
+  in an unstable equilibrium: :mod:`~shimmy_ros.core.analysis.verdict`), an actuator
+  command that timed out (zero moment applied) and lockstep waits for a command that
+  timed out.
+* Not a shimmy warning: a forced response to the runway or a transient below the
+  (closed-loop) critical velocity (verdict ``forced_response`` or ``decaying``).
 * Not raised: late ticks that caught up (normal jitter: counted and shown, with the
   lateness percentiles and the largest publication gap), a stale velocity once the node's
   own source is back, a pause.
@@ -18,12 +22,13 @@ import dataclasses
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
+from shimmy_ros.core.analysis import verdict as verdicts
 from shimmy_ros.core.run.pacing import Pacer, rtf_tolerance, WindowFigures
 from shimmy_ros.core.run.session import GearSession
 
 STATUS_SUFFIX = ': simulation'
 #: Below this shimmy amplitude a gear is at rest (exactly straight after a reset), rad.
-AT_REST_RAD = 1e-12
+AT_REST_RAD = verdicts.AT_REST_RAD
 
 
 @dataclasses.dataclass
@@ -60,16 +65,15 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
     speed = session.speed_now()
     amplitude = session.shimmy_amplitude_rad
     measured = session.oscillation()
+    linear = session.linear
     if report.analysis_ready:
         critical = session.critical
         verdict = session.verdict()
         growth = session.growth_rate_per_s()
-        if verdict == 'growing' and amplitude < AT_REST_RAD:
-            verdict = 'unstable_at_rest'
-    else:
-        critical, growth = None, 'pending'
-        verdict = ('diverged' if session.diverged else
-                   measured.verdict if measured is not None else 'pending')
+        open_loop = linear.open_loop_critical_velocity()
+    else:       # without the linear rate nothing tells self-excited growth from forcing
+        critical, growth, open_loop = None, 'pending', None
+        verdict = 'diverged' if session.diverged else 'pending'
     found = critical is not None and critical.found
     pending = 'pending' if critical is None else 'none'
     external = session.velocity_source == 'external'
@@ -108,9 +112,14 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
                                  else report.profile_age_s),
         'critical_velocity_m_s': critical.speed_m_s if found else pending,
         'critical_velocity_km_h': critical.speed_km_h if found else pending,
+        'critical_velocity_loop': linear.describe_loop(),
+        'critical_velocity_open_loop_m_s': (open_loop.speed_m_s if open_loop is not None
+                                            and open_loop.found else pending),
         'speed_over_critical': (speed / critical.speed_m_s) if found else 0.0,
         'verdict': verdict,
         'growth_rate_per_s': growth,
+        'measured_growth_rate_per_s': (measured.growth_rate_per_s if measured is not None
+                                       else 'none'),
         'shimmy_amplitude_rad': amplitude,
         # the shimmy measured over the last VERDICT_WINDOW_S: half peak-to-peak and frequency
         'shimmy_oscillation_amplitude_rad': (measured.amplitude_rad if measured is not None
@@ -154,17 +163,24 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
         problems.append(f'velocity stale ({report.velocity_age_s:.2f} s old, held)')
     if report.recording.startswith('failed'):
         problems.append('recording ' + report.recording)
+    critical_text = (f'{"closed-loop " if linear.closed else ""}critical '
+                     + (f'{critical.speed_m_s:.1f} m/s' if found else pending))
     if verdict == 'growing':
-        problems.append(f'shimmy growing at {speed:.1f} m/s (critical '
-                        + (f'{critical.speed_m_s:.1f} m/s)' if found else f'{pending})'))
+        seen = ('' if measured is None else
+                f', measured {measured.growth_rate_per_s:+.3f} 1/s')
+        problems.append(f'shimmy growing at {speed:.1f} m/s ({critical_text}): self-excited, '
+                        f'growth rate {growth:+.3f} 1/s{seen}')
     if verdict == 'unstable_at_rest':
-        problems.append(f'at rest but unstable at {speed:.1f} m/s (critical '
-                        + (f'{critical.speed_m_s:.1f} m/s)' if found else f'{pending})')
-                        + ': any disturbance will grow')
+        problems.append(f'at rest but unstable at {speed:.1f} m/s ({critical_text}): any '
+                        f'disturbance will grow')
     if verdict == 'limit_cycle':
         problems.append(f'sustained shimmy (limit cycle) at {speed:.1f} m/s: '
                         f'{math.degrees(measured.amplitude_rad):.2f} deg at '
-                        f'{measured.frequency_hz:.2f} Hz')
+                        f'{measured.frequency_hz:.2f} Hz ({critical_text})')
     if problems:
         return 'WARN', '; '.join(problems), values
-    return 'OK', f'{verdict} at {speed:.1f} m/s' + (' (paused)' if session.paused else ''), values
+    text = f'{verdict} at {speed:.1f} m/s'
+    if verdict == 'forced_response':
+        text = (f'forced response to the runway at {speed:.1f} m/s (stable: growth rate '
+                f'{growth:+.3f} 1/s, {critical_text})')
+    return 'OK', text + (' (paused)' if session.paused else ''), values

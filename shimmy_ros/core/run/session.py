@@ -15,7 +15,7 @@ from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from shimmy_ros.core.analysis import oscillation, stability
+from shimmy_ros.core.analysis import oscillation, stability, verdict as verdicts
 from shimmy_ros.core.errors import InputError, ShimmyError
 from shimmy_ros.core.physics.integrate import (
     _LIMIT_INDEX, _LIMIT_VALUE, check_speed, Simulator, Status)
@@ -27,8 +27,9 @@ from shimmy_ros.core.run.rig import Rig
 from shimmy_ros.core.run.settings import choices_of
 
 
-#: Window of psi the measured verdict and shimmy amplitude/frequency look at, s.
-VERDICT_WINDOW_S = 2.0
+#: Window of psi the measured verdict and shimmy amplitude/frequency look at, s (it also
+#: reaches back only while the speed stays near the current one: :mod:`verdict`).
+VERDICT_WINDOW_S = verdicts.WINDOW_S
 #: Below this publish rate a 10-30 Hz shimmy is not sampled well enough to be measured, Hz.
 MIN_MEASURE_RATE_HZ = 50.0
 
@@ -81,6 +82,8 @@ class SpeedSchedule:
                 f'{self.ramp_rate_m_s2:g} m/s^2')
 
 
+#: The run settings the closed-loop analysis depends on (besides those read only at start).
+LOOP_SETTINGS = ('actuator.controller_gain_nm_s_per_rad',)
 #: The run settings that make up the node's own velocity source.
 VELOCITY_SETTINGS = ('velocity_source', 'velocity.constant_m_s', 'velocity.ramp_start_m_s',
                      'velocity.ramp_rate_m_s2', 'velocity.ramp_end_m_s')
@@ -137,13 +140,12 @@ class GearSession:
         self.rejections: Dict[str, int] = collections.Counter()
         self.diverged_at_s: Optional[float] = None
         self._peaks: Deque[float] = collections.deque(maxlen=self.periods_per_second)
-        # psi over the last VERDICT_WINDOW_S, for the measured verdict
-        self._psi: Deque[Tuple[float, float]] = collections.deque(
+        # (time, psi, speed) over the last VERDICT_WINDOW_S, for the measured verdict
+        self._psi: Deque[Tuple[float, float, float]] = collections.deque(
             maxlen=max(2, int(round(VERDICT_WINDOW_S / self.period_s))))
         self._oscillation_cache: Tuple[Optional[float], Optional[oscillation.Oscillation]] = \
             (None, None)
-        self._verdict_cache = (None, None)
-        self._critical = None
+        self.linear = verdicts.LinearAnalysis(params)
         self.rig: Optional[Rig] = None
         self._allocate()
         if initial_disturbance_rad:
@@ -193,29 +195,23 @@ class GearSession:
 
     @property
     def critical(self) -> stability.CriticalVelocity:
-        """Critical velocity of the gear in use (computed when first asked for).
+        """Critical velocity of the gear in use, closed loop when a controller closes it.
 
-        It is computed again after the gear parameters change.
+        Computed when first asked for, and again after the gear parameters or the loop
+        change (:attr:`linear`, a :class:`verdict.LinearAnalysis`).
         """
-        if self._critical is None:
-            self._critical = stability.critical_velocity(self.sim.params)
-        return self._critical
+        return self.linear.critical_velocity()
 
-    def adopt_critical(self, params: GearParameters,
-                       critical: stability.CriticalVelocity) -> bool:
-        """Use a critical velocity computed elsewhere (a thread) if it is for ``params``."""
-        if params is not self.sim.params:
-            return False
-        self._critical = critical
-        return True
+    def set_loop(self, loop) -> None:
+        """Analyse the run with this damper loop (a :class:`closed_loop.DamperLoop`) or None."""
+        self.linear = verdicts.LinearAnalysis(self.sim.params, loop)
 
     def set_parameters(self, params: GearParameters) -> None:
         """Swap the gear parameters between periods; the state is kept."""
         self.sim.set_parameters(params)
         self._radius_m = float(params.wheel_radius_m)
         self._sigma_m = float(params.relaxation_length_m)
-        self._critical = None
-        self._verdict_cache = (None, None)
+        self.linear = verdicts.LinearAnalysis(params, self.linear.loop)
 
     def apply_changes(self, settings: Dict[str, Any], changes: Dict[str, Any]
                       ) -> Dict[str, Any]:
@@ -225,6 +221,8 @@ class GearSession:
             self.set_parameters(params)
         if any(name in VELOCITY_SETTINGS for name in changes):
             self.set_schedule(SpeedSchedule.from_settings(new))
+        if any(name in LOOP_SETTINGS for name in changes):
+            self.set_loop(verdicts.loop_from_settings(new))
         return new
 
     def set_schedule(self, schedule: SpeedSchedule) -> None:
@@ -239,6 +237,7 @@ class GearSession:
     def configure_rig(self, settings: Dict[str, Any]) -> Optional[Rig]:
         """Set up the actuator and sensors the run settings enable (before the first period)."""
         self.rig = Rig.from_settings(settings, self.sim.dt_s, self.period_s)
+        self.set_loop(verdicts.loop_from_settings(settings))
         return self.rig
 
     @property
@@ -367,7 +366,7 @@ class GearSession:
         sim.distance_m = distance
         sim.last_outputs = self._outputs
         self._peaks.append(abs(float(x[State.PSI])))
-        self._psi.append((sim.time_s, float(x[State.PSI])))
+        self._psi.append((sim.time_s, float(x[State.PSI]), float(self._speeds[-1])))
         return self._values
 
     def rig_messages(self, stamp_ns: int) -> List[Tuple[str, bytes]]:
@@ -393,7 +392,7 @@ class GearSession:
         return max(self._peaks) if self._peaks else abs(float(self.sim.state[State.PSI]))
 
     def oscillation(self) -> Optional[oscillation.Oscillation]:
-        """The shimmy measured over the last VERDICT_WINDOW_S of psi, or None.
+        """The shimmy measured over the verdict window (:func:`verdict.window`), or None.
 
         None until the window holds enough complete cycles, and when the publish rate is
         below MIN_MEASURE_RATE_HZ (too few samples a cycle to measure a shimmy).
@@ -402,29 +401,27 @@ class GearSession:
             return None
         now = self._psi[-1][0]
         if self._oscillation_cache[0] != now:
-            t, psi = np.array(self._psi).T
-            self._oscillation_cache = (now, oscillation.measure(t, psi))
+            t, psi, v = np.array(self._psi).T
+            self._oscillation_cache = (now, verdicts.measure(t, psi, v))
         return self._oscillation_cache[1]
 
-    def verdict(self) -> str:
-        """Return the verdict on the run's shimmy.
+    @property
+    def forced(self) -> bool:
+        """True when the runway has roughness (it forces a response)."""
+        return verdicts.forcing(self.sim.profile.elevation_m)
 
-        'diverged'; else the measured one ('decaying', 'growing' or 'limit_cycle', see
-        :mod:`oscillation`) once psi has been measured over enough cycles; before that, the
-        linear verdict at the current speed: 'growing' or 'decaying'.
+    def verdict(self) -> str:
+        """Return the verdict on the run's shimmy (:func:`verdict.judge`), or 'diverged'.
+
+        Self-excited growth is told apart from forced response and transients by the
+        linear growth rate at the current speed (closed loop when a controller closes
+        it) against the measured oscillation of the verdict window.
         """
         if self.diverged:
             return 'diverged'
-        measured = self.oscillation()
-        if measured is not None:
-            return measured.verdict
-        return 'growing' if self.growth_rate_per_s() > 0.0 else 'decaying'
+        return verdicts.judge(self.growth_rate_per_s(), self.shimmy_amplitude_rad,
+                              self.oscillation(), self.forced)
 
     def growth_rate_per_s(self) -> float:
-        """Real part of the least stable eigenvalue at the current speed, 1/s."""
-        speed = max(self.speed_now(), stability.DEFAULT_SPEED_RANGE_M_S[0])
-        cached_speed, cached = self._verdict_cache
-        if cached_speed != speed:
-            cached = stability.least_stable(self.sim.params, speed).real
-            self._verdict_cache = (speed, cached)
-        return cached
+        """Real part of the least stable (closed-loop) eigenvalue at the current speed, 1/s."""
+        return self.linear.growth_rate_per_s(self.speed_now())

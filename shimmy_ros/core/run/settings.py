@@ -97,6 +97,11 @@ NODE_PARAMS = [
               'command carries (header.stamp): loop latency is measured from it, and in '
               'lockstep the node waits for the answer to it',
               choices=('imu', 'yaw_encoder', 'gear_states')),
+    NodeParam('actuator.controller_gain_nm_s_per_rad', 0.0, 'the velocity-feedback gain K '
+              'of the controller closing the loop (shimmy_damper gain_nm_s_per_rad), N m '
+              's/rad: with the actuator enabled and K > 0 the critical velocity and the verdict '
+              'are those of the closed loop (its delay from the sensor and actuator settings); '
+              '0: analysed open loop', read_only=False, limits=(0.0, 1e6)),
     NodeParam('actuator.lockstep', False, 'as fast as possible: after each period that '
               'publishes the message named by actuator.command_answers, wait for the command '
               'answering it: a deterministic co-simulation'),
