@@ -9,7 +9,6 @@ import functools
 from pathlib import Path
 import sys
 
-from shimmy_ros.core.analysis import closed_loop
 from shimmy_ros.core.control.damper import YawRateDamper
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.formats import messages as msgs
@@ -170,7 +169,8 @@ def _simulate(args) -> int:
         node['velocity.constant_m_s'] = 15.0 if args.speed is None else args.speed
     if args.damper_gain is not None:
         node.update({'actuator.enabled': True, 'sensors.imu.enabled': True,
-                     'sensors.imu.rate_hz': args.rate})
+                     'sensors.imu.rate_hz': args.rate,
+                     'actuator.controller_gain_nm_s_per_rad': args.damper_gain})
     for text in args.node_params:
         _node_param(node, text)
     if not args.duration > 0:
@@ -221,14 +221,12 @@ def _simulate(args) -> int:
                 msgs.event('diverged', sim_time_s=session.sim.time_s)))
     finally:
         writer.close()
-    vc = session.critical
+    vc = session.linear.open_loop_critical_velocity()
     status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
     closed = ''
-    if loop is not None:
-        delay = closed_loop.settings_delay_s(node, node['actuator.command_answers'])
-        cv = closed_loop.critical_velocity(params, closed_loop.DamperLoop(args.damper_gain,
-                                                                          delay))
-        closed = f'; with the damper (loop delay {delay * 1e3:g} ms) {cv.describe()}'
+    if session.linear.closed:        # (the loop of the run settings: verdict.loop_from_settings)
+        closed = (f'; with the damper (loop delay {session.linear.loop.delay_s * 1e3:g} ms) '
+                  f'{session.critical.describe()}')
     print(f'wrote {writer.path}: {published} periods at {args.rate:g} Hz, '
           f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}'
           + closed)

@@ -2,10 +2,11 @@
 
 Per run: the speed range; the peak shimmy angle; growth rate and dominant frequency of the
 shimmy mode (from the peaks of psi over the final stretch at nearly constant speed, the
-same estimator as the stability tests use); the speed at which oscillations start to grow
-(the minimum of the psi envelope, when the run ends growing); and the verdict. A run with an
-actuator in the loop (issue 10) also gives the commanded and the applied strut-axis moment
-next to psi.
+same estimator as the stability tests use); the verdict of each second and of the run's
+end, and the onset of self-excited growth, both by :mod:`verdict` (the node's logic, with
+the closed-loop analysis when the run's controller closed the loop); the analysed critical
+velocity beside them. A run with an actuator in the loop (issue 10) also gives the
+commanded and the applied strut-axis moment next to psi.
 """
 
 import collections
@@ -19,19 +20,22 @@ import warnings
 import numpy as np
 
 from shimmy_ros.core.analysis import oscillation, stability
+from shimmy_ros.core.analysis import verdict as verdicts
 from shimmy_ros.core.errors import RunFileError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import decode_run_metadata, RunScan, TruncatedRunWarning
+from shimmy_ros.core.physics.parameters import from_mapping
+from shimmy_ros.core.run.settings import defaults
 
 #: A final stretch counts as constant speed while the speed stays within this fraction.
 CONSTANT_SPEED_TOLERANCE = 0.01
 #: The growth estimate skips the first part of the stretch (transients of other modes), s.
 SKIP_S = 0.5
 #: The growth estimate uses only the small-amplitude (linear) part of a growing response:
-#: beyond this |psi| the cubic tire force saturates and the growth slows, rad (about 1 deg).
-LINEAR_LIMIT_RAD = 0.02
+#: beyond this |psi| the tire force saturates and the growth slows, rad (about 1 deg).
+LINEAR_LIMIT_RAD = verdicts.LINEAR_RANGE_RAD
 
 
 @dataclasses.dataclass
@@ -304,21 +308,37 @@ def envelope(time_s: np.ndarray, signal: np.ndarray):
     return time_s[idx], y[idx]
 
 
-def onset_speed(time_s: np.ndarray, speed_m_s: np.ndarray, psi_rad: np.ndarray
-                ) -> Optional[float]:
-    """The speed where the envelope of psi stops shrinking (its minimum), m/s, or None.
+def linear_analysis(meta: Dict[str, Any]) -> Optional[verdicts.LinearAnalysis]:
+    """The stability analysis of a recorded run (closed loop if its controller closed it).
 
-    In a slow speed sweep through the onset d(log envelope)/dt is the growth rate at the
-    current speed, so the envelope is smallest where the growth rate crosses zero: at the
-    critical velocity. None unless the envelope ends clearly (2x) above its minimum.
+    From the metadata's gear parameters and node parameters (an offline closed loop's
+    ``damper`` record gives the gain of files written before the node parameter
+    ``actuator.controller_gain_nm_s_per_rad``); None for a file without usable ones.
     """
-    te, ye = envelope(time_s, psi_rad)
-    if ye.size <= 4:
+    gear = meta.get('gear_parameters')
+    node = meta.get('node_parameters')
+    if not isinstance(gear, dict):
         return None
-    k = int(np.argmin(ye[1:])) + 1
-    if k < ye.size - 2 and ye[-1] > 2.0 * ye[k]:
-        return float(np.interp(te[k], time_s, speed_m_s))
-    return None
+    try:
+        params = from_mapping(gear, source="the run's gear_parameters")
+    except (ShimmyError, TypeError, ValueError):
+        return None
+    settings = defaults()
+    if isinstance(node, dict):
+        settings.update(node)
+    damper = meta.get('damper')
+    if isinstance(damper, dict) and not settings.get('actuator.controller_gain_nm_s_per_rad'):
+        settings['actuator.controller_gain_nm_s_per_rad'] = damper.get('gain_nm_s_per_rad', 0.0)
+    try:
+        return verdicts.LinearAnalysis(params, verdicts.loop_from_settings(settings))
+    except (ShimmyError, KeyError, TypeError, ValueError, ZeroDivisionError):
+        return None
+
+
+def forced(meta: Dict[str, Any]) -> bool:
+    """True unless the run's runway was flat (a profile with elevation forces a response)."""
+    profile = meta.get('runway_profile')
+    return not (isinstance(profile, dict) and profile.get('kind') == 'flat')
 
 
 def summarize(series: RunSeries) -> Dict[str, Any]:
@@ -335,7 +355,8 @@ def summarize(series: RunSeries) -> Dict[str, Any]:
         'growth_rate_per_s': None, 'frequency_hz': None, 'estimate_speed_m_s': None,
         'estimate_window_s': None, 'onset_speed_m_s': None,
         'limit_cycle_amplitude_rad': None, 'limit_cycle_frequency_hz': None,
-        'verdict': 'unknown'}
+        'verdict': 'unknown', 'loop': None, 'critical_velocity_m_s': None,
+        'onset_rate_offset_per_s': None, 'verdict_windows': {}}
     if t.size < 10:
         return out
     # the final stretch at nearly constant speed
@@ -350,8 +371,19 @@ def summarize(series: RunSeries) -> Dict[str, Any]:
         out.update(growth_rate_per_s=est.growth_rate_per_s, frequency_hz=est.frequency_hz,
                    estimate_speed_m_s=float(np.mean(v[start:stop])),
                    estimate_window_s=float(t[stop - 1] - t[start]))
-    if float(v.max() - v.min()) > tol:
-        out['onset_speed_m_s'] = onset_speed(t, v, psi)
+    linear = linear_analysis(series.meta)
+    windows = []
+    if linear is not None:
+        critical = linear.critical_velocity()
+        out.update(loop=linear.describe_loop(),
+                   critical_velocity_m_s=critical.speed_m_s if critical.found else None)
+        windows = verdicts.run_verdicts(t, psi, v, linear, forced(series.meta))
+        out['verdict_windows'] = dict(collections.Counter(w.verdict for w in windows))
+        if float(v.max() - v.min()) > tol:
+            onset = verdicts.onset(t, psi, v, linear)
+            if onset is not None:
+                out.update(onset_speed_m_s=onset.speed_m_s,
+                           onset_rate_offset_per_s=onset.rate_offset_per_s)
     if series.command_nm.size:
         c = series.command_nm
         out.update(commands=int(c.size), peak_command_nm=float(np.max(np.abs(c))),
@@ -365,10 +397,8 @@ def summarize(series: RunSeries) -> Dict[str, Any]:
                    limit_cycle_frequency_hz=settled.frequency_hz)
     if series.diverged:
         out['verdict'] = 'diverged'
-    elif settled is not None:
-        out['verdict'] = 'limit_cycle'
-    elif est is not None:
-        out['verdict'] = 'growing' if est.growth_rate_per_s > 0 else 'decaying'
+    elif windows:
+        out['verdict'] = windows[-1].verdict
     return out
 
 
