@@ -9,7 +9,9 @@ and takes ``actuator/command`` (the moment about the strut axis); the damper ans
 IMU sample with M_a = -K psi_dot. With ``lockstep:=true`` the plant runs as fast as possible
 and waits for each command: a deterministic co-simulation (the same run every time).
 ``shimmy_stability --damper-gain K --loop-delay S`` gives the onset to expect (the loop
-delay of this pair is half the IMU sample interval plus the IMU latency).
+delay of this pair is half the IMU sample interval plus the IMU latency); the plant is
+given the damper's gain too, so that its diagnostics (critical velocity, verdict) are
+those of the closed loop.
 """
 
 from launch import LaunchDescription
@@ -41,6 +43,7 @@ def generate_launch_description():
             'duration_s': LaunchConfiguration('duration'),
             'as_fast_as_possible': LaunchConfiguration('lockstep'),
             'actuator.enabled': True,
+            'actuator.controller_gain_nm_s_per_rad': LaunchConfiguration('gain'),
             'actuator.lockstep': LaunchConfiguration('lockstep'),
             'actuator.command_answers': 'imu',
             'actuator.max_torque_nm': 50.0,

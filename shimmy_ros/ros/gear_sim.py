@@ -40,7 +40,7 @@ from shimmy_ros.core.run.monitor import run_status, RunReport, STATUS_SUFFIX
 from shimmy_ros.core.run.pacing import Pacer, TimingStats
 from shimmy_ros.core.run.replay import run_metadata
 from shimmy_ros.core.run.session import (
-    changed_settings, GearSession, SpeedSchedule, VELOCITY_SETTINGS)
+    changed_settings, GearSession, LOOP_SETTINGS, SpeedSchedule, VELOCITY_SETTINGS)
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.analysis import BackgroundAnalysis
 from shimmy_ros.ros.drive import (
@@ -313,9 +313,11 @@ class GearSimNode(Drive, Node):
             return
         self._event('parameters', changes=own)
         self.p = self.session.apply_changes(self.p, own)
-        if any(name.startswith('gear.') for name in own) and self.analysis.ready:
-            self.log.info(f'gear parameters changed: critical velocity '
-                          f'{self.session.critical.describe()}')
+        if any(name.startswith('gear.') or name in LOOP_SETTINGS for name in own) and \
+                self.analysis.ready:
+            self.log.info(f'gear parameters or loop changed: critical velocity '
+                          f'{self.session.critical.describe()} (loop '
+                          f'{self.session.linear.describe_loop()})')
         if any(name in VELOCITY_SETTINGS for name in own):
             self.log.info(f'velocity source: {self.session.schedule.describe()}')
 

@@ -308,6 +308,26 @@ def envelope(time_s: np.ndarray, signal: np.ndarray):
     return time_s[idx], y[idx]
 
 
+def onset_speed(time_s: np.ndarray, speed_m_s: np.ndarray, psi_rad: np.ndarray
+                ) -> Optional[float]:
+    """The speed where the envelope of psi stops shrinking (its minimum), m/s, or None.
+
+    In a slow speed sweep through the onset on a flat runway d(log envelope)/dt is the
+    growth rate at the current speed, so the envelope is smallest where the growth rate
+    crosses zero: a measurement of the critical velocity that uses no analysis (tests
+    check the analysis with it). None unless the envelope ends clearly (2x) above its
+    minimum. On a rough runway the runway's response hides the minimum: a run's onset, as
+    shimmy_report gives it, is :func:`verdict.onset`.
+    """
+    te, ye = envelope(time_s, psi_rad)
+    if ye.size <= 4:
+        return None
+    k = int(np.argmin(ye[1:])) + 1
+    if k < ye.size - 2 and ye[-1] > 2.0 * ye[k]:
+        return float(np.interp(te[k], time_s, speed_m_s))
+    return None
+
+
 def linear_analysis(meta: Dict[str, Any]) -> Optional[verdicts.LinearAnalysis]:
     """The stability analysis of a recorded run (closed loop if its controller closed it).
 
