@@ -1,8 +1,9 @@
 """shimmy_report: analyse run files (MCAP) and report the shimmy of each run.
 
 Per run: speed range, peak shimmy angle, growth rate and dominant frequency of the shimmy
-mode, the speed at which oscillations start to grow, the settled limit cycle (amplitude and
-frequency) of a run that ends in sustained shimmy, the verdict, and for a run with an
+mode, the onset of self-excited growth beside the analysed critical velocity (closed loop
+when the run's controller closed it), the settled limit cycle (amplitude and frequency) of
+a run that ends in sustained shimmy, the verdict (docs/verdicts.md), and for a run with an
 actuator in the loop its commanded moment (peak, rms; plotted next to psi with the applied
 one). Optionally writes a JSON or CSV summary, PNG plots (runs overlaid), and a comparison
 of two runs.
@@ -29,7 +30,8 @@ FIELDS = ['run', 'samples', 'duration_s', 'speed_min_m_s', 'speed_max_m_s',
           'peak_shimmy_angle_rad', 'peak_lateral_force_n', 'growth_rate_per_s', 'frequency_hz',
           'estimate_speed_m_s', 'estimate_window_s', 'onset_speed_m_s',
           'limit_cycle_amplitude_rad', 'limit_cycle_frequency_hz', 'verdict', 'commands',
-          'peak_command_nm', 'rms_command_nm', 'peak_applied_nm']
+          'peak_command_nm', 'rms_command_nm', 'peak_applied_nm', 'loop',
+          'critical_velocity_m_s', 'onset_rate_offset_per_s']
 
 
 def build_parser():
@@ -91,6 +93,9 @@ def _report(args) -> int:
                   f'{_fmt(r["frequency_hz"], " Hz", digits=2)}'
                   f' (at {_fmt(r["estimate_speed_m_s"], " m/s", digits=2)}); onset '
                   f'{_fmt(r["onset_speed_m_s"], " m/s", digits=2)}'
+                  + ('' if r['loop'] is None else
+                     f' (analysed {_fmt(r["critical_velocity_m_s"], " m/s", digits=2)}; '
+                     f'loop {r["loop"]})')
                   + ('' if r['limit_cycle_amplitude_rad'] is None else
                      f'; limit cycle {_fmt(r["limit_cycle_amplitude_rad"], " deg", 180 / math.pi)}'
                      f' at {_fmt(r["limit_cycle_frequency_hz"], " Hz", digits=2)}')
