@@ -170,6 +170,18 @@ def test_a_damper_holding_psi_small_is_not_a_shimmy_warning(gear):
                and x[3]['critical_velocity_open_loop_m_s'] < 17.0 for x in statuses)
     open_loop = GearSession(gear, SpeedSchedule('constant', 25.0, 0, 0, 0))
     assert open_loop.linear.describe_loop() == 'open' and open_loop.verdict() == 'growing'
+    # the same settings without a controller answering: nothing closes the loop
+    steps = int(round(1.0 / (node['publish_rate_hz'] * node['model_step_s'])))
+    alone = GearSession(gear, SpeedSchedule.from_settings(node), dt_s=node['model_step_s'],
+                        steps_per_period=steps, initial_disturbance_rad=1e-5)
+    alone.configure_rig(node)
+    for _ in range(1000):
+        alone.run_period()
+    level, text, values = monitor.run_status(alone, _report())
+    assert values['critical_velocity_loop'].startswith('open: no controller command')
+    assert values['critical_velocity_m_s'] == pytest.approx(
+        stability.critical_velocity(gear).speed_m_s, abs=1e-4)
+    assert (level, values['verdict']) == ('WARN', 'growing'), text
 
 
 def test_shimmy_report_gives_the_closed_loop_onset_of_a_recorded_ramp(gear, tmp_path, capsys):

@@ -44,7 +44,7 @@ class BackgroundAnalysis:
         linear = self.session.linear      # (open or closed loop: the session's analysis)
 
         def compute():
-            self._result = linear.critical_velocity()
+            self._result = (linear.critical_velocity(), linear.open_loop_critical_velocity())
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._thread = threading.Thread(target=compute, name='critical velocity', daemon=True)
         self._thread.start()

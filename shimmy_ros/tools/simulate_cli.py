@@ -226,7 +226,7 @@ def _simulate(args) -> int:
     closed = ''
     if session.linear.closed:        # (the loop of the run settings: verdict.loop_from_settings)
         closed = (f'; with the damper (loop delay {session.linear.loop.delay_s * 1e3:g} ms) '
-                  f'{session.critical.describe()}')
+                  f'{session.linear.critical_velocity().describe()}')
     print(f'wrote {writer.path}: {published} periods at {args.rate:g} Hz, '
           f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}'
           + closed)

@@ -96,8 +96,9 @@ class LinearAnalysis:
                  loop: Optional[closed_loop.DamperLoop] = None):
         self.params = params
         self.loop = loop
+        #: the gear's own analysis (this one when the loop is open)
+        self.open = self if loop is None else LinearAnalysis(params)
         self._critical: Optional[stability.CriticalVelocity] = None
-        self._open: Optional[stability.CriticalVelocity] = None
         self._rate = (None, 0.0)
 
     @property
@@ -114,11 +115,7 @@ class LinearAnalysis:
 
     def open_loop_critical_velocity(self) -> stability.CriticalVelocity:
         """The gear's own critical velocity, without the controller."""
-        if self.loop is None:
-            return self.critical_velocity()
-        if self._open is None:
-            self._open = stability.critical_velocity(self.params)
-        return self._open
+        return self.open.critical_velocity()
 
     def growth_rate_per_s(self, speed_m_s: float) -> float:
         """Real part of the least stable (closed-loop) eigenvalue at a speed, 1/s."""

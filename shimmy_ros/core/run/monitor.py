@@ -65,7 +65,10 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
     speed = session.speed_now()
     amplitude = session.shimmy_amplitude_rad
     measured = session.oscillation()
-    linear = session.linear
+    linear = session.analysis
+    loop = linear.describe_loop()
+    if linear is not session.linear:
+        loop = f'open: no controller command in effect ({session.linear.describe_loop()})'
     if report.analysis_ready:
         critical = session.critical
         verdict = session.verdict()
@@ -112,7 +115,7 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
                                  else report.profile_age_s),
         'critical_velocity_m_s': critical.speed_m_s if found else pending,
         'critical_velocity_km_h': critical.speed_km_h if found else pending,
-        'critical_velocity_loop': linear.describe_loop(),
+        'critical_velocity_loop': loop,
         'critical_velocity_open_loop_m_s': (open_loop.speed_m_s if open_loop is not None
                                             and open_loop.found else pending),
         'speed_over_critical': (speed / critical.speed_m_s) if found else 0.0,

@@ -194,13 +194,26 @@ class GearSession:
         return self.sim.params
 
     @property
+    def analysis(self) -> verdicts.LinearAnalysis:
+        """The stability analysis in effect now.
+
+        :attr:`linear` (closed loop when the run settings name a controller) while a
+        command is in effect; the gear's own (open loop) before the first command and after
+        the commands timed out: then nothing closes the loop.
+        """
+        linear = self.linear
+        if linear.closed and (self.actuator is None or self.actuator.stale(self.sim.steps)):
+            return linear.open
+        return linear
+
+    @property
     def critical(self) -> stability.CriticalVelocity:
-        """Critical velocity of the gear in use, closed loop when a controller closes it.
+        """Critical velocity of the analysis in effect (:attr:`analysis`).
 
         Computed when first asked for, and again after the gear parameters or the loop
         change (:attr:`linear`, a :class:`verdict.LinearAnalysis`).
         """
-        return self.linear.critical_velocity()
+        return self.analysis.critical_velocity()
 
     def set_loop(self, loop) -> None:
         """Analyse the run with this damper loop (a :class:`closed_loop.DamperLoop`) or None."""
@@ -424,4 +437,4 @@ class GearSession:
 
     def growth_rate_per_s(self) -> float:
         """Real part of the least stable (closed-loop) eigenvalue at the current speed, 1/s."""
-        return self.linear.growth_rate_per_s(self.speed_now())
+        return self.analysis.growth_rate_per_s(self.speed_now())
