@@ -8,12 +8,14 @@ Runs are short and seeded (the shipped seed 7 of config/take_off_roll.yaml).
 """
 
 import json
+import sys
 
 import numpy as np
 import pytest
 import yaml
 
 from conftest import REPO
+from rosutil import node_env, NodeProcess, values
 from shimmy_ros.core.analysis import closed_loop, stability
 from shimmy_ros.core.analysis import verdict as verdicts
 from shimmy_ros.core.control.damper import YawRateDamper
@@ -198,3 +200,31 @@ def test_shimmy_report_gives_the_closed_loop_onset_of_a_recorded_ramp(gear, tmp_
     assert abs(run['onset_speed_m_s'] - analysed) <= 1.0, (run, analysed)
     assert set(run['verdict_windows']) <= set(verdicts.VERDICTS)
     assert run['verdict'] in ('growing', 'limit_cycle')
+
+
+def test_over_dds_gear_sim_with_the_damper_reports_the_closed_loop(run, tmp_path, gear):
+    """The node pair in real time (K = 10 at 25 m/s): closed-loop critical, no warning."""
+    node, probe = run('actuator.enabled:=true', 'sensors.imu.enabled:=true',
+                      'actuator.controller_gain_nm_s_per_rad:=10.0',
+                      'velocity.constant_m_s:=25.0', 'initial_disturbance_rad:=1e-5',
+                      'record:=false')
+    damper = NodeProcess([sys.executable, '-m', 'shimmy_ros.ros.damper', '--ros-args', '-r',
+                          f'__ns:={probe.ns}', '-p', 'gain_nm_s_per_rad:=10.0'],
+                         tmp_path / 'damper.log', node_env())
+    try:
+        probe.subscribe('diagnostics')
+        probe.wait_diagnostics(lambda v: v['critical_velocity_loop'].startswith('closed'),
+                               'the closed loop in the diagnostics', timeout=90.0)
+        seen = len(probe.statuses())
+        probe.spin_until(lambda: len(probe.statuses()) >= seen + 3, 30.0, '3 more statuses')
+    finally:
+        damper.stop()
+    settings = dict(defaults(), **{'actuator.enabled': True, 'sensors.imu.enabled': True})
+    analysed = _analysed(gear, settings, 10.0)               # 2.5 ms loop delay at 200 Hz
+    closed = [(s['message'], values(s)) for s in probe.statuses()
+              if values(s)['critical_velocity_loop'].startswith('closed')]
+    assert len(closed) >= 3
+    for message, v in closed:
+        assert float(v['critical_velocity_m_s']) == pytest.approx(analysed, abs=1e-3)
+        assert v['verdict'] in ('decaying', 'forced_response') and 'shimmy' not in message, \
+            message
