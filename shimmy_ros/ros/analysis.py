@@ -14,6 +14,7 @@ import threading
 from typing import Optional
 
 from shimmy_ros.core import precompile
+from shimmy_ros.core.analysis import closed_loop
 
 #: The GIL switch interval while the background thread runs, s (Python's default: 5 ms).
 SWITCH_INTERVAL_S = 0.0005
@@ -63,7 +64,12 @@ class BackgroundAnalysis:
             return False
         sys.setswitchinterval(self._interval)
         self.ready = True       # (a gear or loop changed meanwhile is computed when asked)
-        self.log.info(f'critical velocity {self.session.critical.describe()}')
+        linear = self.session.linear
+        if linear.closed:           # (the diagnostics use it while the controller's commands act)
+            self.log.info(closed_loop.describe(linear.open_loop_critical_velocity(),
+                                               linear.critical_velocity(), linear.loop))
+        else:
+            self.log.info(f'critical velocity {linear.critical_velocity().describe()}')
         return True
 
     def close(self) -> None:
