@@ -143,6 +143,12 @@ def test_speed_ramps_open_and_closed_loop(gear, ramp, rough, gain, seconds):
                    and values['critical_velocity_m_s'] == pytest.approx(analysed, abs=1e-4)
                    for _, _, _, values in statuses)
     _check(gear, node, t, psi, v, statuses, s, analysed, rough)
+    if gain is not None:             # without commands in effect nothing closes the loop
+        open_loop = stability.critical_velocity(gear).speed_m_s
+        windows = verdicts.run_verdicts(t, psi, v, s.linear, rough, command_time_s=np.zeros(0),
+                                        command_timeout_s=0.05)
+        between = [w.verdict for w in windows if open_loop < w.speed_m_s < analysed]
+        assert between and set(between) == {'growing'}
 
 
 @pytest.mark.parametrize('offset,verdict,level', [(+0.05, 'unstable_at_rest', 'WARN'),

@@ -1,14 +1,20 @@
-"""A measured shimmy oscillation: its cycles, amplitude, frequency, trend and verdict.
+"""A measured shimmy oscillation: its cycles, amplitude, frequency, trend and shape.
 
 Pure functions of sampled arrays (time, psi, optionally speed), shared by the run's health
 report (the node's diagnostics), the run-file report and the bifurcation sweeps, so that
-all three call the same thing a limit cycle.
+all three measure a shimmy the same way.
+
+The ``verdict`` of a measurement says only what the signal's shape is, knowing nothing of
+the gear: at a constant speed on a flat runway (the bifurcation sweeps) that is the whole
+story. What the node and shimmy_report call a run's shimmy also needs the linear growth
+rate at the current speed, to tell self-excited growth from a forced response or a
+transient: :func:`shimmy_ros.core.analysis.verdict.judge`, which reads these measurements.
 
 A *cycle* runs from one upward crossing of the window's mean to the next (so harmonics of
 a large, non-sinusoidal shimmy do not count as cycles); its amplitude is half its
 peak-to-peak (the peaks refined by a parabola through three samples), its period the
 crossing spacing. The *trend* is the least-squares slope of log(cycle amplitude) against
-time, 1/s, with its standard error. The verdict:
+time, 1/s, with its standard error. The shape (``Oscillation.verdict``):
 
 * ``growing`` / ``decaying``: the trend is above / below +/- :data:`SUSTAINED_RATE_PER_S`
   by more than :data:`SIGNIFICANCE` standard errors;

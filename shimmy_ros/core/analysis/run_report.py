@@ -397,7 +397,11 @@ def summarize(series: RunSeries) -> Dict[str, Any]:
         critical = linear.critical_velocity()
         out.update(loop=linear.describe_loop(),
                    critical_velocity_m_s=critical.speed_m_s if critical.found else None)
-        windows = verdicts.run_verdicts(t, psi, v, linear, forced(series.meta))
+        node = series.meta.get('node_parameters')
+        timeout = node.get('actuator.timeout_s') if isinstance(node, dict) else None
+        windows = verdicts.run_verdicts(
+            t, psi, v, linear, forced(series.meta), command_time_s=series.command_time_s,
+            command_timeout_s=timeout if _positive(timeout) else math.inf)
         out['verdict_windows'] = dict(collections.Counter(w.verdict for w in windows))
         if float(v.max() - v.min()) > tol:
             onset = verdicts.onset(t, psi, v, linear)

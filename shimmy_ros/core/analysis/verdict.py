@@ -216,8 +216,15 @@ class Window:
 
 
 def run_verdicts(time_s: np.ndarray, psi_rad: np.ndarray, speed_m_s: np.ndarray,
-                 linear: LinearAnalysis, forced: bool, every_s: float = 1.0) -> List[Window]:
-    """The verdict at the end of each ``every_s`` of a recorded run (as the node's 1 Hz)."""
+                 linear: LinearAnalysis, forced: bool, every_s: float = 1.0,
+                 command_time_s: Optional[np.ndarray] = None,
+                 command_timeout_s: float = math.inf) -> List[Window]:
+    """The verdict at the end of each ``every_s`` of a recorded run (as the node's 1 Hz).
+
+    With ``command_time_s`` (the controller's commands of a closed loop), a window whose
+    end is more than ``command_timeout_s`` after the last command before it is judged
+    with the open loop's analysis, as the node does when no command is in effect.
+    """
     t = np.asarray(time_s, dtype=float)
     psi = np.asarray(psi_rad, dtype=float)
     v = np.asarray(speed_m_s, dtype=float)
@@ -229,7 +236,12 @@ def run_verdicts(time_s: np.ndarray, psi_rad: np.ndarray, speed_m_s: np.ndarray,
         lo = int(np.searchsorted(t, t[end - 1] - WINDOW_S, 'left'))
         tw, pw, vw = t[lo:end], psi[lo:end], v[lo:end]
         last = tw >= tw[-1] - 1.0
-        sigma = linear.growth_rate_per_s(float(vw[-1]))
+        in_effect = linear
+        if linear.closed and command_time_s is not None:
+            k = int(np.searchsorted(command_time_s, tw[-1], 'right'))
+            if k == 0 or tw[-1] - float(command_time_s[k - 1]) > command_timeout_s:
+                in_effect = linear.open
+        sigma = in_effect.growth_rate_per_s(float(vw[-1]))
         verdict = judge(sigma, float(np.max(np.abs(pw[last]))), measure(tw, pw, vw), forced)
         out.append(Window(float(tw[-1]), float(vw[-1]), verdict, sigma))
     return out
