@@ -151,6 +151,26 @@ def test_speed_ramps_open_and_closed_loop(gear, ramp, rough, gain, seconds):
         assert between and set(between) == {'growing'}
 
 
+@pytest.mark.parametrize('before,after,rough', [(5.0, 16.0, True), (28.0, 14.0, False)])
+def test_the_transient_after_a_speed_step_below_the_critical_velocity_is_no_warning(
+        gear, before, after, rough):
+    """A step onto a rough runway's resonance, and down from a limit cycle at 28 m/s."""
+    assert after < stability.critical_velocity(gear).speed_m_s < 28.0
+    profile = runway.iso8608('C', 7) if rough else runway.flat()
+    s = GearSession(gear, SpeedSchedule('constant', before, 0, 0, 0), profile, 1e-3, 1, 1e-3)
+    for _ in range(4000):
+        s.run_period()
+    s.set_external_speed(after)
+    statuses = []
+    for _ in range(12):                                   # every 0.25 s for 3 s
+        for _ in range(250):
+            s.run_period()
+        level, text, values = monitor.run_status(s, _report())
+        statuses.append((level, values['verdict'], text))
+    assert all(level == 'OK' for level, _, _ in statuses), statuses
+    assert {v for _, v, _ in statuses} <= {'decaying', 'forced_response'}
+
+
 @pytest.mark.parametrize('offset,verdict,level', [(+0.05, 'unstable_at_rest', 'WARN'),
                                                   (-0.05, 'decaying', 'OK')])
 def test_at_rest_the_verdict_turns_at_the_critical_velocity(gear, offset, verdict, level):
