@@ -159,3 +159,17 @@ def test_cli_reports_exact_pade_error_and_margins(capsys):
     first = result['sweep'][0]
     assert first['verdict'] == 'decaying' and first['delay_margin_s'] > 0.0
     assert result['sweep'][1]['delay_margin_s'] is None     # 10 m/s: past the onset
+
+
+@pytest.mark.parametrize('gain, delay_s', [(10.0, 0.0055), (5.0, 0.041), (2.0, 0.05)])
+def test_the_verdicts_closed_loop_onset_is_the_delay_equations(gain, delay_s):
+    # The node's verdict analyses the loop with a Pade approximant (cheap at run time): its
+    # onset must be the exact one.
+    from shimmy_ros.core.analysis import verdict
+    linear = verdict.LinearAnalysis(PARAMS, closed_loop.DamperLoop(gain, delay_s))
+    exact = delay.critical_velocity(PARAMS, gain, delay_s)
+    assert linear.critical_velocity().speed_m_s == pytest.approx(exact.speed_m_s, rel=1e-7)
+    rate = linear.growth_rate_per_s(1.01 * exact.speed_m_s)
+    assert rate == pytest.approx(
+        delay.rightmost_roots(PARAMS, 1.01 * exact.speed_m_s, gain, delay_s).abscissa,
+        rel=1e-6, abs=1e-9)

@@ -89,12 +89,21 @@ def loop_from_settings(settings: Dict[str, Any]) -> Optional[closed_loop.DamperL
     return closed_loop.DamperLoop(float(gain), closed_loop.settings_delay_s(settings, answers))
 
 
+#: The Pade order of the loop delay in the verdict's closed-loop analysis: its critical
+#: velocity is within 1e-7 of the delay equation's (:mod:`delay`) for the loop delays of a
+#: rig (up to 50 ms; test_delay), at the cost of an eigenvalue problem of 19 states (the
+#: exact spectrum costs 100x more, too much for the node's diagnostics at run time).
+VERDICT_PADE_ORDER = 10
+
+
 class LinearAnalysis:
     """Growth rate and critical velocity of straight rolling, open or closed loop."""
 
     def __init__(self, params: GearParameters,
                  loop: Optional[closed_loop.DamperLoop] = None):
         self.params = params
+        if loop is not None and loop.pade_order < VERDICT_PADE_ORDER:
+            loop = dataclasses.replace(loop, pade_order=VERDICT_PADE_ORDER)
         self.loop = loop
         #: the gear's own analysis (this one when the loop is open)
         self.open = self if loop is None else LinearAnalysis(params)
