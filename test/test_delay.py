@@ -173,3 +173,30 @@ def test_the_verdicts_closed_loop_onset_is_the_delay_equations(gain, delay_s):
     assert rate == pytest.approx(
         delay.rightmost_roots(PARAMS, 1.01 * exact.speed_m_s, gain, delay_s).abscissa,
         rel=1e-6, abs=1e-9)
+
+
+def test_rig_diagnostics_show_the_delay_margin_against_the_measured_latency():
+    from shimmy_ros.core.analysis import verdict
+    from shimmy_ros.core.run.rig import rig_status
+    node = defaults()
+    node.update({'publish_rate_hz': 500.0, 'model_step_s': 2e-3,
+                 'velocity_source': 'constant', 'velocity.constant_m_s': 12.0,
+                 'actuator.enabled': True, 'actuator.delay_steps': 10,
+                 'actuator.command_answers': 'gear_states',
+                 'actuator.controller_gain_nm_s_per_rad': 5.0})
+    session = GearSession(PARAMS, SpeedSchedule.from_settings(node),
+                          runway.from_settings(node), 2e-3, 1, 1e-3)
+    session.configure_rig(node)
+    session.set_loop(verdict.loop_from_settings(node))
+    loop = LockstepLoop(session, YawRateDamper(5.0, 50.0), 'gear_states')
+    loop.run(50)
+    loop_delay = closed_loop.settings_delay_s(node, 'gear_states')      # 21 ms
+    expected = delay.delay_margin(PARAMS, 12.0, 5.0, loop_delay)
+    assert expected.stable and expected.margin_s > 0.005
+    values, problems = rig_status(session, {'applied_p99_ms': 1.0}, None)
+    assert values['loop.modelled_delay_ms'] == pytest.approx(1e3 * loop_delay)
+    assert values['loop.delay_margin_ms'] == pytest.approx(1e3 * expected.margin_s, rel=1e-9)
+    assert not any('delay margin' in p for p in problems)
+    too_slow = 1e3 * expected.margin_s + 0.5
+    _, problems = rig_status(session, {'applied_p99_ms': too_slow}, None)
+    assert any('exceeds the delay margin' in p for p in problems)

@@ -239,18 +239,25 @@ def test_over_dds_gear_sim_with_the_damper_reports_the_closed_loop(run, tmp_path
                          tmp_path / 'damper.log', node_env())
     try:
         probe.subscribe('diagnostics')
-        probe.wait_diagnostics(lambda v: v['critical_velocity_loop'].startswith('closed'),
-                               'the closed loop in the diagnostics', timeout=90.0)
+        # (with a cold compile cache the analysis is 'pending' for a while: wait for it)
+        probe.wait_diagnostics(lambda v: v['critical_velocity_loop'].startswith('closed')
+                               and v['critical_velocity_m_s'] != 'pending',
+                               'the closed loop analysed in the diagnostics', timeout=120.0)
         seen = len(probe.statuses())
         probe.spin_until(lambda: len(probe.statuses()) >= seen + 3, 30.0, '3 more statuses')
     finally:
         damper.stop()
     settings = dict(defaults(), **{'actuator.enabled': True, 'sensors.imu.enabled': True})
     analysed = _analysed(gear, settings, 10.0)               # 2.5 ms loop delay at 200 Hz
-    closed = [(s['message'], values(s)) for s in probe.statuses()
-              if values(s)['critical_velocity_loop'].startswith('closed')]
+    statuses = [(s['message'], values(s)) for s in probe.statuses()]
+    ready = next(i for i, (_, v) in enumerate(statuses) if v['critical_velocity_m_s'] != 'pending')
+    closed = [(m, v) for m, v in statuses[ready:]
+              if v['critical_velocity_loop'].startswith('closed')]
     assert len(closed) >= 3
     for message, v in closed:
         assert float(v['critical_velocity_m_s']) == pytest.approx(analysed, abs=1e-3)
         assert v['verdict'] in ('decaying', 'forced_response') and 'shimmy' not in message, \
             message
+        # the loop's delay margin at this speed, beside the delay the analysis assumes
+        assert float(v['loop.modelled_delay_ms']) == pytest.approx(2.5)
+        assert float(v['loop.delay_margin_ms']) > 1.0

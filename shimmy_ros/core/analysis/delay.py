@@ -27,6 +27,7 @@ det M(s) = 0 with M(s) = s I - A - A_1 e^{-s T}; for the rank-one A_1 this is
 """
 
 import dataclasses
+import functools
 import math
 from typing import List, Optional, Sequence, Tuple
 
@@ -328,14 +329,19 @@ def crossing_delays(omega: float, phase: float, max_delay_s: float) -> List[floa
 
 
 def delay_margin(params: GearParameters, speed_m_s: float, gain_nm_s_per_rad: float,
-                 delay_s: float = 0.0, max_delay_s: float = 1.0) -> DelayMargin:
-    """The delay margin of the damper loop at one speed and gain (module docstring)."""
+                 delay_s: float = 0.0, max_delay_s: float = 1.0,
+                 stable: Optional[bool] = None) -> DelayMargin:
+    """The delay margin of the damper loop at one speed and gain (module docstring).
+
+    ``stable``: whether the loop is stable at ``delay_s``, when the caller knows it (else
+    the collocated spectrum says).
+    """
     c = model.pack(params)
     a, _ = loop_matrices(c, speed_m_s, gain_nm_s_per_rad)
     b = model.moment_input_vector(c)
-    spectrum = rightmost_roots(c, speed_m_s, gain_nm_s_per_rad, delay_s, count=3,
-                               check=False)
-    stable = spectrum.abscissa < 0.0
+    if stable is None:
+        stable = rightmost_roots(c, speed_m_s, gain_nm_s_per_rad, delay_s, count=3,
+                                 check=False).abscissa < 0.0
     best = None
     if gain_nm_s_per_rad > 0.0:
         for omega, phase in crossings(a, b, gain_nm_s_per_rad):
@@ -346,6 +352,26 @@ def delay_margin(params: GearParameters, speed_m_s: float, gain_nm_s_per_rad: fl
     return DelayMargin(float(speed_m_s), float(gain_nm_s_per_rad), float(delay_s), stable,
                        None if best is None else best[0],
                        None if best is None else best[1] / (2.0 * math.pi))
+
+
+#: Speed resolution of :func:`cached_margin`, m/s.
+MARGIN_SPEED_STEP_M_S = 0.1
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_margin(params, speed_key, gain, delay_s, stable) -> DelayMargin:
+    return delay_margin(params, speed_key * MARGIN_SPEED_STEP_M_S, gain, delay_s,
+                        stable=stable)
+
+
+def cached_margin(params: GearParameters, speed_m_s: float, gain_nm_s_per_rad: float,
+                  delay_s: float, stable: bool) -> DelayMargin:
+    """:func:`delay_margin` at the speed rounded to MARGIN_SPEED_STEP_M_S, remembered.
+
+    For a node's diagnostics: a few ms the first time at a speed, nothing after.
+    """
+    return _cached_margin(params, int(round(speed_m_s / MARGIN_SPEED_STEP_M_S)),
+                          float(gain_nm_s_per_rad), float(delay_s), bool(stable))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -168,6 +168,37 @@ def output_keys(settings: Dict[str, Any]) -> Tuple[str, ...]:
                  if settings[name])
 
 
+def loop_margin(session, latency: Optional[Dict[str, float]]
+                ) -> Tuple[Dict[str, Any], List[str]]:
+    """(values, problems) of the damper loop's delay margin at the present speed.
+
+    When a controller closes the loop (the run settings name its gain and its commands are
+    in effect): the delay the analysis assumes, the margin (:func:`delay.delay_margin`:
+    how much more delay the loop takes before it shimmies at this speed), and a problem when
+    the measured loop latency's p99 (sample out -> command applied) exceeds the margin.
+    """
+    from shimmy_ros.core.analysis import delay
+    linear = session.analysis
+    if not linear.closed:
+        return {}, []
+    loop = linear.loop
+    speed = session.speed_now()
+    stable = linear.growth_rate_per_s(speed) < 0.0
+    margin = delay.cached_margin(session.params, speed, loop.gain_nm_s_per_rad, loop.delay_s,
+                                 stable)
+    values: Dict[str, Any] = {'loop.modelled_delay_ms': 1e3 * loop.delay_s,
+                              'loop.delay_margin_ms': 'none (unstable)' if not stable
+                              else 'unbounded' if margin.margin_s is None
+                              else 1e3 * margin.margin_s}
+    problems: List[str] = []
+    p99 = (latency or {}).get('applied_p99_ms')
+    if stable and margin.margin_s is not None and p99 is not None and \
+            p99 > 1e3 * margin.margin_s:
+        problems.append(f'loop latency p99 {p99:.2f} ms exceeds the delay margin '
+                        f'{1e3 * margin.margin_s:.2f} ms at {speed:.1f} m/s')
+    return values, problems
+
+
 def rig_status(session, latency: Optional[Dict[str, float]],
                lockstep: Optional[Dict[str, Any]]) -> Tuple[Dict[str, Any], List[str]]:
     """(values, problems) of the rig for the run's diagnostics.
@@ -201,6 +232,9 @@ def rig_status(session, latency: Optional[Dict[str, float]],
     if latency is not None:
         for key, value in latency.items():
             values[f'loop.{key}'] = value
+    margin_values, margin_problems = loop_margin(session, latency)
+    values.update(margin_values)
+    problems.extend(margin_problems)
     if lockstep is not None:
         for key, value in lockstep.items():
             values[f'lockstep.{key}'] = value
