@@ -1,6 +1,5 @@
 """Tire laws and strut nonlinearities (physics/tire.py) and their parameters."""
 
-import hashlib
 import math
 
 import numpy as np
@@ -17,13 +16,37 @@ from shimmy_ros.core.physics.parameters import (
     load_parameters, PRE_TIRE_LAW_MEANING)
 
 #: Trajectories of the HAND gear with the paper's cubic law, computed by the code before the
-#: tire law existed (commit f2e2f39, this machine): sha256 of the recorded states and outputs
-#: of 3000 RK4 steps of 1 ms after a 0.001 rad disturbance, and psi at the end (float.hex).
-GOLDEN = {
-    12.0: ('5f7d5df7b09ae5020e4853f9863abf7df503660a913d01f4c7d44fac6677c4d9',
-           '-0x1.9539899d73679p-26'),
-    40.0: ('20d8fbb8a5eafecdb0b64c5db74a6b20edbb48c8c0dc74c34b8fb776e5b1a5f5',
-           '0x1.800fe61aa359ep-4'),
+#: tire law existed (commit f2e2f39, run from `git archive f2e2f39`): the states of 3000 RK4 steps
+#: of 1 ms after a 0.001 rad disturbance, at 1, 2 and 3 s, flat runway at 12 m/s and ISO class C
+#: (seed 3, 600 m) at 40 m/s. They were once pinned bit for bit (a sha256 of every step), which
+#: held only on the machine that wrote them: numpy picks its SIMD kernels by CPU (the runway's
+#: phases go through np.exp, which has AVX-512 kernels), and the 40 m/s digest failed on an AMD
+#: EPYC, 112 ulp off in the last psi.
+#: Within one machine the code of before and of now agree bit for bit (checked on the EPYC:
+#: same sha256 from both trees, with and without numpy's AVX2 kernels and numba's generic target).
+BEFORE = {
+    12.0: (
+        (-2.684494947768534e-05, 0.0004279571111425193, 3.6353323901684115e-06,
+         0.0002649470531942065, 1.0978614932962664e-07, 1.0676128851618024e-05,
+         1.6097249418059117e-07, -1.2018108108413618e-06, -6.889890484690654e-06),
+        (8.259616787578274e-07, -2.82907654684685e-05, -1.5185483409522912e-07,
+         -6.471332408749327e-06, 4.418033166764706e-10, -2.725118852496704e-07,
+         1.9988196758243903e-08, 2.6221115258193965e-07, 2.7433952480860055e-07),
+        (-2.3587185196165258e-08, 1.3531139684158903e-06, 5.79324487846315e-09,
+         1.236573655101141e-07, -3.1366310512736483e-10, 1.7902899014419365e-08,
+         -4.233727743020288e-09, 5.2259979667448313e-08, -1.0120880863901674e-08),
+    ),
+    40.0: (
+        (-0.05801976261883367, -4.159764942937876, 0.0033331343267878543, 1.951614692615219,
+         -0.012569479911912929, 0.0752038409971311, -0.014135380157446116, -0.06035963328321538,
+         -0.01653176600674648),
+        (-0.01627060234890306, -13.520044848058925, -0.05516619982701231, 3.7379770247617667,
+         0.02544595607185102, -0.1533080530955483, 0.0304084489192369, 0.1672747268640277,
+         0.05392324866117016),
+        (0.09376516231915152, -7.823659000246522, -0.06733754500107483, 0.18531288958271275,
+         -0.011957513297766505, -0.1749605998334106, -0.0030435295541517407, -0.04394017304173381,
+         0.09117225452702964),
+    ),
 }
 
 
@@ -105,17 +128,25 @@ def test_linear_results_do_not_depend_on_the_tire_law(gear):
     assert a.speed_m_s == b.speed_m_s and a.frequency_hz == b.frequency_hz
 
 
-@pytest.mark.parametrize('speed', sorted(GOLDEN))
-def test_paper_cubic_reproduces_the_trajectory_of_before_bit_for_bit(speed):
+#: Tolerance on BEFORE, as a fraction of each state's largest sampled magnitude. Moving every
+#: runway elevation by one ulp moves the 40 m/s trajectory by <= 2e-14 of that (the size of a
+#: CPU's different rounding); changing c_3 by one part in 1e9 moves it by 1.1e-9, the magic
+#: formula by 0.76: both fail this bound.
+BEFORE_TOLERANCE = 1e-10
+
+
+@pytest.mark.parametrize('speed', sorted(BEFORE))
+def test_paper_cubic_reproduces_the_trajectory_of_before(speed):
     params = GearParameters(**HAND)
     assert params.tire_law == 'paper_cubic' and params.torsional_freeplay_rad == 0.0
     profile = runway.flat() if speed == 12.0 else runway.iso8608('C', 3, 600.0)
     sim = Simulator(params, profile, 1e-3)
     sim.disturb(1e-3)
     seg = sim.advance(3000, speed, record_every=1)
-    digest = hashlib.sha256(np.ascontiguousarray(seg.states).tobytes()
-                            + np.ascontiguousarray(seg.outputs).tobytes()).hexdigest()
-    assert (digest, float(seg.states[-1, State.PSI]).hex()) == GOLDEN[speed]
+    want = np.array(BEFORE[speed])
+    got = seg.states[[999, 1999, 2999]]
+    scale = np.abs(want).max(axis=0)
+    assert np.all(np.abs(got - want) <= BEFORE_TOLERANCE * scale), (got - want) / scale
 
 
 def test_freeplay_dead_band_shape():
