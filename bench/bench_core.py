@@ -5,11 +5,18 @@
     velocity) with 1 kHz output: fixed-step RK4 against scipy's solve_ivp (RK45) tuned to
     reach the same accuracy, both measured as max |psi| error against a DOP853 reference at
     rtol 1e-12 (atol 1e-14). Targets: >= 100x faster than real time, >= 2x faster than solve_ivp.
-(b) one critical-velocity search. Target: <= 20 ms.
-(c) a sweep of 1000 runs of 10 s (1000 speeds). Target: <= 5 s; ratio against looping
-    solve_ivp at the accuracy of (a), measured on a subset and scaled (or all with --full).
+(b) one critical-velocity search, against its peer: the naive search, eigenvalues of the
+    Jacobian at 100 speeds from 0.5 to 100 m/s (1 m/s resolution, coarser than the search's).
+    Target: <= 4x the naive scan (was <= 20 ms; 1.8x measured under load: the old
+    target's margin, 20 / 3.9 ms, kept roughly).
+(c) a sweep of 1000 runs of 10 s (1000 speeds), against looping solve_ivp at the accuracy of
+    (a), measured on a subset and scaled (or all with --full). Target: >= 45x (was <= 5 s;
+    README 2.0 s at 112x: the same margin).
 
-Run: python bench/bench_core.py [--full]
+Exits 1 when a target is missed (printed). ``--quick``: 10 s in (a) and 100 runs in (c), the
+same targets (a check that it runs, on a loaded machine).
+
+Run: python bench/bench_core.py [--full | --quick]
 """
 
 import os
@@ -28,6 +35,9 @@ import numpy as np  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from targets import Targets  # noqa: E402, I100
 
 from shimmy_ros.core.analysis import stability  # noqa: E402
 from shimmy_ros.core.physics import model  # noqa: E402
@@ -77,7 +87,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--full', action='store_true',
                         help='run solve_ivp on all 1000 sweep runs instead of a subset')
+    parser.add_argument('--quick', action='store_true',
+                        help='10 s in (a), 100 runs in (c): a short check, same targets')
     args = parser.parse_args()
+    targets = Targets('bench_core')
     if hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     params = load_parameters()
@@ -91,7 +104,7 @@ def main():
           f'{time.perf_counter() - t0:.2f} s')
 
     # (a) --------------------------------------------------------------------------
-    duration = 60.0
+    duration = 10.0 if args.quick else 60.0
     print(f'\n(a) {duration:g} s at {speed} m/s, psi0 = 1 mrad, 1 kHz output')
     t_ref, ref = timed(lambda: ivp_run(params, speed, duration, 'DOP853', 1e-12, 1e-14), 1)
     t_rk4, psi_rk4 = timed(lambda: rk4_run(params, speed, duration))
@@ -111,6 +124,9 @@ def main():
     print(f'    solve_ivp RK45 rtol {rtol:.0e} (loosest reaching it): {t_ivp * 1e3:8.1f} ms  '
           f'max|psi err| {err_ivp:.2e} rad')
     print(f'    ratio solve_ivp / RK4: {t_ivp / t_rk4:.1f}x (target >= 2x)')
+    targets.check('(a) RK4 60 s run, x real time', duration / t_rk4, '>=', 100.0, 'real time')
+    targets.check('(a) solve_ivp RK45 / RK4 at the same accuracy', t_ivp / t_rk4, '>=', 2.0,
+                  'the RK4 run')
 
     # (b) --------------------------------------------------------------------------
     times = []
@@ -118,11 +134,23 @@ def main():
         t0 = time.perf_counter()
         stability.critical_velocity(params)
         times.append(time.perf_counter() - t0)
+    c = model.pack(params)
+    scan = []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        for v in np.linspace(0.5, 100.0, 100):
+            np.linalg.eigvals(model.jacobian(float(v), c))
+        scan.append(time.perf_counter() - t0)
+    ratio = statistics.median(times) / statistics.median(scan)
     print(f'\n(b) critical velocity search: median {statistics.median(times) * 1e3:.2f} ms, '
-          f'max {max(times) * 1e3:.2f} ms over 50 (target <= 20 ms)')
+          f'max {max(times) * 1e3:.2f} ms over 50; the naive scan (eigenvalues at 100 speeds) '
+          f'median {statistics.median(scan) * 1e3:.2f} ms over 10: ratio {ratio:.2f} '
+          f'(target <= 4)')
+    targets.check('(b) critical velocity search / naive 100-speed scan', ratio, '<=', 4.0,
+                  'the scan')
 
     # (c) --------------------------------------------------------------------------
-    speeds = np.linspace(5.0, 40.0, 1000)
+    speeds = np.linspace(5.0, 40.0, 100 if args.quick else 1000)
     t0 = time.perf_counter()
     peaks = [float(np.max(np.abs(rk4_run(params, v, 10.0, record_every=10)))) for v in speeds]
     t_sweep = time.perf_counter() - t0
@@ -137,8 +165,11 @@ def main():
           f'{len(peaks)} peaks computed')
     how = 'measured' if args.full else f'scaled from {len(subset)} runs'
     print(f'    looping solve_ivp RK45 rtol {rtol:.0e}: {t_ivp_all:.1f} s ({how}) '
-          f'-> ratio {t_ivp_all / t_sweep:.1f}x')
+          f'-> ratio {t_ivp_all / t_sweep:.1f}x (target >= 45x)')
+    targets.check(f'(c) looping solve_ivp / RK4 sweep of {len(speeds)} runs',
+                  t_ivp_all / t_sweep, '>=', 45.0, 'the RK4 sweep')
+    return targets.report()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

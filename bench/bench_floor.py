@@ -11,10 +11,13 @@ class C runway at 25 m/s (a limit cycle), the paper's cubic law at 15 m/s, the d
 gear at 25 m/s with an external strut-axis moment (an actuator's input); and a decaying
 run whose states are already tiny (scaled to 1e-305), which without the flush of
 ``integrate.FLUSH_BELOW`` turns subnormal: the C floor is built twice, with and without
-the flush, to show what the flush saves. Targets: project step within 1.5x of the floor;
-a tiny-state step costs the same as a normal one.
+the flush, to show what the flush saves. Targets: project step within 1.5x of the floor in
+every case, with the same bits; a tiny-state step costs at most 1.2x a normal one. The project's
+and the floor's runs alternate (project, C, C, project, ...), so that a change of the
+machine's speed during the run falls on both.
 
-Run: python bench/bench_floor.py [--steps N] [--repeat R]
+Exits 1 when a target is missed (printed). Run: python bench/bench_floor.py [--steps N]
+[--repeat R]
 """
 
 import os
@@ -34,6 +37,9 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from targets import Targets  # noqa: E402, I100
 
 from shimmy_ros.core.physics import integrate, model, runway  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
@@ -89,12 +95,15 @@ def run_project(x0, speeds, c, profile, moments):
     return seg.state, seg.distance_end_m, int(seg.status), seg.steps_done
 
 
-def timed(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
+def interleaved(first, second, repeat):
+    """Times of ``repeat`` runs of each, alternating (AB BA AB ...): (first's, second's)."""
+    times = ([], [])
+    for k in range(repeat):
+        order = (0, 1) if k % 2 == 0 else (1, 0)
+        for which in order:
+            t0 = time.perf_counter()
+            (first, second)[which]()
+            times[which].append(time.perf_counter() - t0)
     return times
 
 
@@ -103,6 +112,7 @@ def main():
     parser.add_argument('--steps', type=int, default=200_000, help='steps per timed run')
     parser.add_argument('--repeat', type=int, default=5, help='timed runs per case (>= 3)')
     args = parser.parse_args()
+    targets = Targets('bench_floor')
     gear = load_parameters()
     x_small = np.zeros(model.N_STATES)
     x_small[model.State.PSI] = 1e-3
@@ -135,27 +145,35 @@ def main():
             a = run_project(x0, speeds, c, profile, moments)
             b = run_c(floor, x0, speeds, c, profile, moments)
             same = bool(np.array_equal(a[0], b[0]) and a[1:] == b[1:])
-            tp = timed(lambda: run_project(x0, speeds, c, profile, moments), args.repeat)
-            tc = timed(lambda: run_c(floor, x0, speeds, c, profile, moments), args.repeat)
+            tp, tc = interleaved(lambda: run_project(x0, speeds, c, profile, moments),
+                                 lambda: run_c(floor, x0, speeds, c, profile, moments),
+                                 args.repeat)
             ns = [1e9 * min(t) / args.steps for t in (tp, tc)]
             med = [1e9 * statistics.median(t) / args.steps for t in (tp, tc)]
             ratio = ns[0] / ns[1]
             print(f'{label:44s} {ns[0]:7.1f} / {med[0]:7.1f} {ns[1]:7.1f} / {med[1]:7.1f} '
                   f'{ratio:6.2f} {RATIO_TARGET:6.2f}  {"yes" if same else "NO"}')
+            targets.check(f'{label}: project / C floor, ns per step', ratio, '<=',
+                          RATIO_TARGET, 'the C floor')
+            targets.check(f'{label}: same bits as the C floor', float(same), '==', 1.0)
             if normal_ns is None:
                 normal_ns = ns[0]
         c = model.pack(gear)
         x0 = x_mixed * 1e-302
         speeds = np.full(args.steps, 15.0)
         zero = np.zeros(args.steps)
-        t_nf = timed(lambda: run_c(no_flush, x0, speeds, c, runway.flat(), zero), args.repeat)
-        t_p = timed(lambda: run_project(x0, speeds, c, runway.flat(), zero), args.repeat)
+        t_nf, t_p = interleaved(lambda: run_c(no_flush, x0, speeds, c, runway.flat(), zero),
+                                lambda: run_project(x0, speeds, c, runway.flat(), zero),
+                                args.repeat)
         nf = 1e9 * min(t_nf) / args.steps
         fl = 1e9 * min(t_p) / args.steps
         print(f'tiny states (1e-305): project with flush {fl:.1f} ns/step = '
-              f'{fl / normal_ns:.2f}x a normal step (target 1.0-1.2x); C floor without the '
+              f'{fl / normal_ns:.2f}x a normal step (target <= 1.2x); C floor without the '
               f'flush {nf:.1f} ns/step = {nf / normal_ns:.1f}x')
+        targets.check('tiny states: project step / normal project step', fl / normal_ns, '<=',
+                      1.2, "the first case's step")
+    return targets.report()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -2,13 +2,17 @@
 """Benchmark of the limit-cycle analysis on the shipped default gear, on one core.
 
 (a) one limit cycle by shooting (Newton on the return map with the monodromy matrix), at
-    twice the critical velocity, from the end of a 10 s simulation (not timed). Target:
-    <= 50 ms.
+    twice the critical velocity, from the end of a 10 s simulation (not timed).
 (b) the whole branch of limit cycles from the Hopf point to 150 m/s by pseudo-arclength
-    continuation, with Floquet multipliers at every point. Target: <= 5 s.
+    continuation, with Floquet multipliers at every point.
 (c) the brute-force alternative at the same speeds: time simulation speed by speed (6 s to
     settle, 2 s to measure, from the previous end state), which finds only the stable
     cycles; the ratio (c) / (b) and the largest amplitude difference where both have a cycle.
+
+Targets, as ratios to the brute-force peer (c) of the same run (the old absolute targets, 50
+ms and 5 s, had margins of 4.8x and 10x over the README's figures; the ratios keep them): one
+cycle by shooting <= 25x the sweep's time per speed; the branch <= 30x the whole sweep; the
+amplitudes of both within 0.1 % above 1.1 v_c. Exits 1 when one is missed (printed).
 
 Each timing is the min and median of --repeat runs (default 3) after a warm-up run (numba
 compilation or cache load). Run: python bench/bench_limit_cycles.py [--repeat N]
@@ -29,12 +33,19 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from targets import Targets  # noqa: E402, I100
 
 from shimmy_ros.core.analysis import limit_cycles, stability  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
 
-TARGET_CYCLE_S = 0.050
-TARGET_BRANCH_S = 5.0
+#: one cycle by shooting, against the brute-force sweep's time per speed
+TARGET_CYCLE_RATIO = 25.0
+#: the branch by continuation, against the brute-force sweep at the same speeds
+TARGET_BRANCH_RATIO = 30.0
+#: largest relative amplitude difference of branch and sweep above 1.1 v_c
+TARGET_AMPLITUDE = 1e-3
 
 
 def timed(fn, repeat):
@@ -63,7 +74,7 @@ def main(argv=None) -> int:
     lo, med, cyc = timed(lambda: limit_cycles.find_limit_cycle(params, speed, state, period),
                          repeat)
     print(f'(a) one cycle by shooting at {speed:.2f} m/s: {1e3 * lo:.1f} / {1e3 * med:.1f} ms '
-          f'(target <= {1e3 * TARGET_CYCLE_S:.0f} ms) -- {cyc.iterations} Newton iterations, '
+          f'-- {cyc.iterations} Newton iterations, '
           f'{cyc.steps_per_period} RK4 steps a period, psi amplitude '
           f'{np.degrees(cyc.psi_amplitude_rad):.3f} deg, {cyc.frequency_hz:.3f} Hz, '
           f'max |mu| {cyc.max_multiplier:.4f}, |mu_trivial - 1| '
@@ -71,8 +82,8 @@ def main(argv=None) -> int:
 
     lo_b, med_b, branch = timed(lambda: limit_cycles.continue_branch(params), repeat)
     h = branch.hopf
-    print(f'(b) branch Hopf -> 150 m/s: {lo_b:.2f} / {med_b:.2f} s (target <= '
-          f'{TARGET_BRANCH_S:g} s) -- {len(branch.cycles)} cycles, {len(branch.folds)} folds, '
+    print(f'(b) branch Hopf -> 150 m/s: {lo_b:.2f} / {med_b:.2f} s '
+          f'-- {len(branch.cycles)} cycles, {len(branch.folds)} folds, '
           f'end: {branch.end}; Hopf {h.speed_m_s:.3f} m/s {h.kind}, l1 = '
           f'{h.lyapunov_coefficient:.4g} 1/(s rad^2)')
 
@@ -88,7 +99,15 @@ def main(argv=None) -> int:
           f'branch above 1.1 v_c: max {100 * max(far):.3f} % over {len(far)} speeds; within '
           f'10 % of v_c ({len(near)} speeds) 8 s do not settle: max '
           f'{100 * max(near, default=0.0):.0f} %')
-    return 0
+    targets = Targets('bench_limit_cycles')
+    per_speed = med_s / speeds.size
+    targets.check('(a) one cycle by shooting / sweep time per speed (medians)', med / per_speed,
+                  '<=', TARGET_CYCLE_RATIO, 'one speed of the brute-force sweep')
+    targets.check('(b) branch by continuation / brute-force sweep (medians)', med_b / med_s,
+                  '<=', TARGET_BRANCH_RATIO, 'the sweep at the same speeds')
+    targets.check('(c) amplitude, branch against sweep above 1.1 v_c, relative',
+                  max(far, default=float('nan')), '<=', TARGET_AMPLITUDE)
+    return targets.report()
 
 
 if __name__ == '__main__':

@@ -7,13 +7,26 @@ core, real-time factor over the run and its lowest over 0.1 s windows, tick late
 the oldest missed deadline (p50/p99/max), the largest gap between publications, skipped
 periods (all from the node's diagnostics), and from the subscriber's side the rate, the
 largest gap between receptions, the lateness of each message (arrival minus stamp) and the
-input-to-output latency (a velocity change seen in the next gear_states), memory growth,
-recording size. Start-up: time to the first published state, warm (compiled code in the
-cache) and cold (an empty cache), seen by a subscriber and by the node itself.
+input-to-output latency (a velocity change seen in the next gear_states, measured on a
+subscription of its own with depth 1, so that a backlog in the depth-100 subscription that
+counts messages is not counted as latency), memory growth, recording size. Start-up: time
+from exec to the first published state, warm (compiled code in the cache) and cold (an
+empty cache), by the process's own account (gear_sim's diagnostics, the peer's first
+publication); the time until a subscriber sees it is shown beside it: it adds DDS
+discovery, the same for both.
 
 The peer is a bare rclpy node on the same executor that publishes the same two messages
 every millisecond (pre-encoded, no model) and echoes the latest velocity: what the platform
 costs without the simulation. Each cell is min / median of ``--runs`` runs.
+
+Targets, as ratios to the peer measured beside it or to the 1 ms period (medians; the old
+absolute targets kept their margin over the README's figures): with recording and one
+subscriber a CPU share <= 1.6x the peer's; for 0 and 1 subscribers a real-time factor
+within 1 +/- 0.001, tick lateness p99 <= 1 period, no skipped period; for 1 subscriber a
+received rate >= 0.999x the peer's and an input-to-output latency p99 <= 1.5x the peer's;
+memory growth <= 5 % of the node's resident size; exit status 0. Start-up: warm <= 3x the
+peer, cold <= 2x warm. With 5 subscriber processes on 2 cores the figures are shown only.
+Exits 1 when a target is missed (printed).
 
 Run: python bench/bench_node.py [--duration 20] [--runs 3] [--only node|startup]
 """
@@ -31,6 +44,7 @@ import time
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
@@ -48,9 +62,12 @@ from shimmy_ros.core.formats import messages as msgs  # noqa: E402
 from shimmy_ros.core.formats.cdr import MessageLibrary  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
 from shimmy_ros.ros.interfaces import to_qos  # noqa: E402
+from targets import Targets  # noqa: E402, I100, I201
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 RELIABLE = msgs.Qos('reliable', 'volatile', 100)
+#: the latency probe's subscription: only the newest state waits (no backlog to measure)
+NEWEST = msgs.Qos('reliable', 'volatile', 1)
 STAMP = struct.Struct('<iI')
 F64 = struct.Struct('<d')
 WHEEL_RATE_AT = fixed_layout.joint_state_layout().fields['velocity'][0] + 5 * 8
@@ -78,7 +95,7 @@ except BaseException:
 """
 
 PEER = """
-import sys, time, struct, signal, rclpy
+import os, sys, time, struct, signal, rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.clock import Clock, ClockType
@@ -97,6 +114,11 @@ states = node.create_publisher(JointState, 'gear_states', qos)
 wrench = node.create_publisher(WrenchStamped, 'tire_wrench', qos)
 js, ws = fixed_layout.JointStateEncoder(), fixed_layout.WrenchEncoder()
 speed = [10.0]
+first = []
+def process_age_s():
+    with open('/proc/self/stat') as stat, open('/proc/uptime') as uptime:
+        start_ticks = int(stat.read().rsplit(')', 1)[1].split()[19])
+        return float(uptime.read().split()[0]) - start_ticks / os.sysconf('SC_CLK_TCK')
 def on_velocity(data):
     speed[0] = struct.unpack_from('<d', data, len(data) - 48)[0]
 node.create_subscription(TwistStamped, 'velocity', on_velocity, qos_profile_sensor_data,
@@ -105,6 +127,9 @@ def tick():
     now = time.time_ns()
     states.publish(js.encode(now, [0.0] * 5 + [1.0], [0.0] * 5 + [speed[0] / radius]))
     wrench.publish(ws.encode(now, [0.0] * 3, [0.0] * 3))
+    if not first:
+        first.append(process_age_s())
+        print(f'FIRST_PUBLISH_S {first[0]:.3f}', flush=True)
 node.create_timer(0.001, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 ex = EventsExecutor()
 ex.add_node(node)
@@ -143,6 +168,8 @@ class Measurer:
                                           to_qos(RELIABLE), raw=True)
             self.node.create_subscription(WrenchStamped, f'{ns}/tire_wrench', lambda d: None,
                                           to_qos(RELIABLE), raw=True)
+            self.node.create_subscription(JointState, f'{ns}/gear_states', self._on_newest,
+                                          to_qos(NEWEST), raw=True)
         self.node.create_subscription(
             DiagnosticArray, '/diagnostics',
             lambda d: self.diags.append((time.monotonic(), diag_codec.decode(d))), 10, raw=True)
@@ -156,6 +183,9 @@ class Measurer:
         sec, nanosec = STAMP.unpack_from(data, 4)
         self.arrivals.append(now)
         self.lateness.append(time.time_ns() - (sec * 1_000_000_000 + nanosec))
+
+    def _on_newest(self, data):
+        now = time.perf_counter()
         if self.pending:
             rate = F64.unpack_from(data, WHEEL_RATE_AT)[0]
             for speed, sent in list(self.pending.items()):
@@ -247,6 +277,7 @@ def run_node(duration, record, subscribers, workdir, library, peer=False):
     gaps = np.diff(arrivals) if len(arrivals) > 1 else []
     out = {
         'exit': code, 'cpu_share': (cpu1 - cpu0) / span, 'rss_growth_mb': rss1 - rss0,
+        'rss_growth_rel': (rss1 - rss0) / rss0,
         'sub_rate_hz': len(arrivals) / span if subscribers else float('nan'),
         'sub_gap_max_ms': 1e3 * float(max(gaps)) if len(gaps) else float('nan'),
         'sub_late_p50_ms': _pct(lateness, 50, 1e-6), 'sub_late_p99_ms': _pct(lateness, 99, 1e-6),
@@ -274,7 +305,10 @@ def run_node(duration, record, subscribers, workdir, library, peer=False):
 
 
 def run_startup(cold, workdir, peer=False):
-    """Seconds from spawn to the first gear_states received, and the node's own figure."""
+    """Seconds from exec to the first state published, and to its reception here.
+
+    The first is the process's own figure; the second adds DDS discovery.
+    """
     ns = f'/bstart{os.getpid()}_{time.monotonic_ns() % 100000}'
     env = dict(os.environ, PYTHONPATH=str(REPO))
     cache = None
@@ -299,7 +333,8 @@ def run_startup(cold, workdir, peer=False):
         args = [sys.executable, '-m', 'shimmy_ros.ros.gear_sim', '--ros-args', '-r',
                 f'__ns:={ns}', '-p', 'record:=false']
     t0 = time.monotonic()
-    proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE if peer else subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     first_node = float('nan')
     while time.monotonic() - t0 < 120.0:
         ex.spin_once(timeout_sec=0.01)
@@ -311,7 +346,11 @@ def run_startup(cold, workdir, peer=False):
             break
     first_sub = got[0] - t0 if got else float('nan')
     proc.send_signal(signal.SIGINT)
-    proc.wait(30)
+    out, _ = proc.communicate(timeout=30)
+    if peer:
+        lines = [ln for ln in (out or b'').decode().splitlines()
+                 if ln.startswith('FIRST_PUBLISH_S ')]
+        first_node = float(lines[0].split()[1]) if lines else float('nan')
     ex.shutdown()
     node.destroy_node()
     rclpy.shutdown(context=ctx)
@@ -326,23 +365,23 @@ def cell(values, fmt):
 
 
 NODE_ROWS = [
-    ('CPU share of one core', 'cpu_share', '{:.3f}', '<= 0.20 (rec on, 1 sub)'),
-    ('real-time factor, run', 'rtf_run', '{:.4f}', '1.000 +/- 0.001'),
+    ('CPU share of one core', 'cpu_share', '{:.3f}', '<= 1.6x peer (rec, 1)'),
+    ('real-time factor, run', 'rtf_run', '{:.4f}', '1 +/- 0.001 (0-1 sub)'),
     ('real-time factor, lowest 0.1 s', 'rtf_short_min', '{:.3f}', ''),
     ('tick lateness p50 (node), ms', 'late_p50_ms', '{:.3f}', ''),
-    ('tick lateness p99 (node), ms', 'late_p99_ms', '{:.3f}', '<= 1'),
+    ('tick lateness p99 (node), ms', 'late_p99_ms', '{:.3f}', '<= 1 period (0-1)'),
     ('tick lateness max (node), ms', 'late_max_ms', '{:.2f}', ''),
     ('largest publication gap (node), ms', 'gap_max_ms', '{:.2f}', ''),
     ('most CPU in one tick (node), ms', 'work_max_ms', '{:.3f}', ''),
-    ('skipped periods', 'skipped', '{}', '0'),
-    ('rate received, Hz', 'sub_rate_hz', '{:.1f}', '1000'),
+    ('skipped periods', 'skipped', '{}', '0 (0-1 sub)'),
+    ('rate received, Hz', 'sub_rate_hz', '{:.1f}', '>= 0.999x peer'),
     ('largest gap received, ms', 'sub_gap_max_ms', '{:.2f}', ''),
     ('message lateness p50 (sub), ms', 'sub_late_p50_ms', '{:.3f}', ''),
     ('message lateness p99 (sub), ms', 'sub_late_p99_ms', '{:.3f}', ''),
     ('message lateness max (sub), ms', 'sub_late_max_ms', '{:.2f}', ''),
     ('input-to-output latency p50, ms', 'latency_p50_ms', '{:.3f}', ''),
-    ('input-to-output latency p99, ms', 'latency_p99_ms', '{:.3f}', '<= 2 (idle)'),
-    ('memory growth, MB', 'rss_growth_mb', '{:.2f}', '<= 5'),
+    ('input-to-output latency p99, ms', 'latency_p99_ms', '{:.3f}', '<= 1.5x peer (1 sub)'),
+    ('memory growth, MB', 'rss_growth_mb', '{:.2f}', '<= 5 % of RSS'),
     ('recording, MB per minute', 'file_mb_per_min', '{:.2f}', ''),
     ('exit status (SIGINT)', 'exit', '{}', '0'),
 ]
@@ -356,6 +395,7 @@ def main():
     parser.add_argument('--only', choices=('node', 'startup'), help='one part only')
     parser.add_argument('--subscribers', type=int, nargs='+', default=[0, 1, 5])
     args = parser.parse_args()
+    targets = Targets('bench_node')
     library = MessageLibrary()
     print(f'gear_sim benchmark: {args.runs} runs per configuration (min/median), '
           f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, load average '
@@ -380,20 +420,62 @@ def main():
                 print(f'{label:36s} {target:>24s} '
                       f'{cell([r.get(key, float("nan")) for r in peer], fmt):>19s} ' +
                       ' '.join(f'{x:>17s}' for x in row))
+            node_targets(targets, results, peer)
         if args.only in (None, 'startup'):
             print('\nstart-up to the first published state, s')
             rows = {'warm': [run_startup(False, work) for _ in range(args.runs)],
                     'cold (empty compile cache)': [run_startup(True, work)
                                                    for _ in range(args.runs)]}
             peer = [run_startup(False, work, peer=True) for _ in range(args.runs)]
-            print(f'{"":30s} {"target":>8s} {"seen by a subscriber":>22s} '
-                  f'{"node (since exec)":>18s} {"peer (bare node)":>18s}')
-            for (name, runs), target in zip(rows.items(), ('<= 1.5', '<= 5')):
-                print(f'{name:30s} {target:>8s} '
-                      f'{cell([r["first_state_sub_s"] for r in runs], "{:.2f}"):>22s} '
-                      f'{cell([r["first_state_node_s"] for r in runs], "{:.2f}"):>18s} '
-                      f'{cell([r["first_state_sub_s"] for r in peer], "{:.2f}"):>18s}')
+            print(f'{"":30s} {"target":>12s} {"published (since exec)":>23s} '
+                  f'{"peer, published":>16s} {"seen by a subscriber":>21s} {"peer, seen":>11s}')
+            for (name, runs), target in zip(rows.items(), ('<= 3x peer', '<= 2x warm')):
+                print(f'{name:30s} {target:>12s} '
+                      f'{cell([r["first_state_node_s"] for r in runs], "{:.2f}"):>23s} '
+                      f'{cell([r["first_state_node_s"] for r in peer], "{:.2f}"):>16s} '
+                      f'{cell([r["first_state_sub_s"] for r in runs], "{:.2f}"):>21s} '
+                      f'{cell([r["first_state_sub_s"] for r in peer], "{:.2f}"):>11s}')
+            warm, cold = (_median([r['first_state_node_s'] for r in runs])
+                          for runs in rows.values())
+            bare = _median([r['first_state_node_s'] for r in peer])
+            targets.check('start-up warm / bare peer, to the first state published', warm / bare,
+                          '<=', 3.0, 'the bare rclpy peer')
+            targets.check('start-up cold (empty cache) / warm', cold / warm, '<=', 2.0,
+                          'the warm start')
+    return targets.report()
+
+
+def _median(values):
+    good = [v for v in values if v == v]
+    return statistics.median(good) if good else float('nan')
+
+
+def node_targets(targets, results, peer):
+    """The node part's targets (see the module docstring), medians over the runs."""
+    def med(runs, key):
+        return _median([r.get(key, float('nan')) for r in runs])
+    for (rec, n), runs in results.items():
+        tag = f'rec {"on" if rec else "off"}, {n} sub'
+        targets.check(f'{tag}: exit status', max(r['exit'] for r in runs), '==', 0)
+        targets.check(f'{tag}: memory growth / resident size', med(runs, 'rss_growth_rel'), '<=',
+                      0.05, 'its RSS at the start')
+        if n > 1:
+            continue                   # shown, not judged: n + 2 processes on 2 cores
+        targets.within(f'{tag}: real-time factor over the run', med(runs, 'rtf_run'), 0.999,
+                       1.001, 'real time')
+        targets.check(f'{tag}: tick lateness p99 / period', med(runs, 'late_p99_ms') / 1.0,
+                      '<=', 1.0, 'the 1 ms period')
+        targets.check(f'{tag}: skipped periods', max(r.get('skipped', -1) for r in runs), '==',
+                      0)
+        if n == 1:
+            targets.check(f"{tag}: rate received / peer's", med(runs, 'sub_rate_hz')
+                          / med(peer, 'sub_rate_hz'), '>=', 0.999, 'the bare peer')
+            targets.check(f"{tag}: input-to-output latency p99 / peer's",
+                          med(runs, 'latency_p99_ms') / med(peer, 'latency_p99_ms'), '<=', 1.5,
+                          'the bare peer')
+    cpu = med(results.get((True, 1), []), 'cpu_share') / med(peer, 'cpu_share')
+    targets.check("rec on, 1 sub: CPU share / peer's", cpu, '<=', 1.6, 'the bare peer')
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

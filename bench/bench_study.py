@@ -4,17 +4,20 @@
 (a) critical velocity (+ onset mode) per sample of a Monte Carlo study of the default gear
     (every sample has an onset): the fast batched search against the reference
     ``stability.critical_velocity``, serial (one core), then on a LocalCluster of 2 worker
-    processes on 127.0.0.1 (ratio). Targets: 2-worker speed-up >= 1.8x.
+    processes on 127.0.0.1 (ratio). Targets: 2-worker speed-up >= 1.8x (medians); the fast
+    search >= 4x the reference (was <= 1 ms a sample; README 0.18 ms, 22x: the same margin).
 (b) a 10 s time-domain run per sample (RK4 at 1 ms, an ISO 8608 class C profile each),
     serial and on 2 workers.
 (c) scheduler overhead per chunk: chunks of one cheap sample through the same path
     (submit, compute_chunk, result back), wall time per chunk minus the compute.
 (d) 10^5 critical velocities end to end with ``run_study`` on 2 workers (cluster start,
-    Parquet chunks, results file, summary). Target: <= 60 s.
+    Parquet chunks, results file, summary). Target: <= 0.75x the serial compute time of the
+    same samples at the rate of (a) (was <= 60 s; README 11.1 s against 18 s serial, 0.61x).
 (e) accuracy of the fast critical velocity against the reference (xtol 1e-10) on random
-    plausible sets and the default gear.
+    plausible sets and the default gear. Target: they agree on found / none for every set.
 
-Each figure: min and median of >= 3 runs. Run: python bench/bench_study.py [--quick]
+Each figure: min and median of >= 3 runs. Exits 1 when a target is missed (printed).
+Run: python bench/bench_study.py [--quick]
 """
 
 import os
@@ -35,6 +38,9 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from targets import Targets  # noqa: E402, I100
 
 from shimmy_ros.core.analysis import fast_stability, stability  # noqa: E402
 from shimmy_ros.core.physics import model  # noqa: E402
@@ -134,6 +140,7 @@ def main():
     n_td = 100 if args.quick else 1000
     n_big = 10000 if args.quick else 100000
     repeat = 3
+    targets = Targets('bench_study')
     print(f'shimmy_ros study benchmark, {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.2f} (other work on the machine lowers the 2-worker figures)')
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
@@ -171,6 +178,9 @@ def main():
                      / statistics.median(par_t)]
             print(f'    speed-up {ratio[0]:.2f}x best, {ratio[1]:.2f}x median (target >= 1.8x); '
                   f'{1e3 / one:.3f} ms a sample serial')
+            if s is s_cv:
+                targets.check('(a) critical velocities: 2-worker speed-up (medians)', ratio[1],
+                              '>=', 1.8, 'serial, interleaved')
             # independent of other load on the machine: CPU seconds per sample in the
             # workers (task thread and their communication) against this process
             cpu_ratio = min(serial_cpu) / min(par_cpu)
@@ -182,7 +192,9 @@ def main():
         ref = runs(lambda: [stability.critical_velocity(base) for _ in range(50)], repeat)
         ref_rate = show('reference stability.critical_velocity (serial)', ref, 50)
         print(f'    fast / reference: {rates[cases[0][0]] / ref_rate:.1f}x '
-              f'({1e3 / ref_rate:.2f} ms a sample; target <= 1 ms a sample a core)')
+              f'({1e3 / ref_rate:.2f} ms a sample; target >= 4x)')
+        targets.check('(a) fast critical velocity / stability.critical_velocity, rate',
+                      rates[cases[0][0]] / ref_rate, '>=', 4.0, 'the reference search')
 
         print('\n(c) scheduler overhead per chunk')
         tiny = from_mapping({'name': 'tiny', 'monte_carlo': {'samples': 400, 'seed': 0,
@@ -209,8 +221,12 @@ def main():
             totals.append(time.perf_counter() - t0)
             computes.append(run.compute_wall_s)
     print(f'    total {min(totals):.1f} s best, {statistics.median(totals):.1f} s median '
-          f'(target <= 60 s); computing {min(computes):.1f} s best; chunks of '
+          f'= {statistics.median(totals) * rates[cases[0][0]] / n_big:.2f}x the serial '
+          f'compute (target <= 0.75x); computing {min(computes):.1f} s best; chunks of '
           f'{summary["chunks"]["size"]}; fallbacks {summary["critical_velocity_fallbacks"]}')
+    targets.check('(d) run_study on 2 workers, end to end / serial compute (medians)',
+                  statistics.median(totals) * rates[cases[0][0]] / n_big, '<=', 0.75,
+                  'the serial compute at the rate of (a)')
     p = summary['shimmy_below_reference_speed']
     print(f'    P(shimmy below {p["speed_km_h"]:.0f} km/h) = {p["probability"]:.4f}, 95 % CI '
           f'{p["confidence_interval"][0]:.4f}-{p["confidence_interval"][1]:.4f}')
@@ -221,8 +237,11 @@ def main():
     print(f'    {n} sets ({found} with an onset): {mismatch} disagree on found/none; '
           f'max |fast - reference| {worst:.1e} m/s (reference at xtol 1e-10), {worst6:.1e} m/s '
           f'(at its default xtol 1e-6); {fallbacks} fallbacks')
+    targets.check('(e) sets where fast and reference disagree on found / none', mismatch, '==',
+                  0)
+    return targets.report()
 
 
 if __name__ == '__main__':
     logging.getLogger('distributed').setLevel(logging.ERROR)
-    main()
+    sys.exit(main())
