@@ -16,6 +16,12 @@ subscriber's arrivals of gear_states (start-up excluded), with the same closed l
 one process without DDS (:class:`LockstepLoop`, no recording) beside it: the cost of the
 handshake over DDS. Each cell is min / median of ``--runs`` runs.
 
+Targets, as ratios to the 1 ms period or to real time (medians over the runs): applied loop
+latency p99 <= 2 periods, in the median second and in the worst one; commands answered
+>= 0.99x the IMU rate; real-time factor within 1 +/- 0.001; no skipped period, no stale or
+unmatched command; lockstep: no timeout; every process exits 0. Exits 1 when a target is
+missed (printed).
+
 Run: python bench/bench_hil.py [--duration 20] [--runs 3] [--lockstep-s 20]
 """
 
@@ -30,7 +36,7 @@ import tempfile
 import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_node import cell, cpu_seconds, RELIABLE, REPO  # noqa: E402
+from bench_node import _median, cell, cpu_seconds, RELIABLE, REPO  # noqa: E402
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 import rclpy  # noqa: E402
@@ -46,8 +52,10 @@ from shimmy_ros.core.run.closed_loop import LockstepLoop  # noqa: E402
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule  # noqa: E402
 from shimmy_ros.core.run.settings import defaults  # noqa: E402
 from shimmy_ros.ros.interfaces import to_qos  # noqa: E402
+from targets import Targets  # noqa: E402, I100, I201
 
 SPEED, GAIN = 25.0, 10.0
+PERIOD_MS, IMU_RATE_HZ = 1.0, 1000.0
 PLANT = ('actuator.enabled:=true', 'sensors.imu.enabled:=true', 'publish_rate_hz:=1000.0',
          'sensors.imu.rate_hz:=1000.0', f'velocity.constant_m_s:={SPEED}')
 
@@ -228,13 +236,13 @@ def in_process(sim_s):
 
 REALTIME_ROWS = [
     ('loop latency, applied, p50 ms', 'applied_p50_ms', '{:.3f}', ''),
-    ('loop latency, applied, p99 ms, median s', 'applied_p99_typ_ms', '{:.3f}', '<= 2'),
-    ('loop latency, applied, p99 ms, worst s', 'applied_p99_ms', '{:.3f}', '<= 2'),
+    ('loop latency, applied, p99 ms, median s', 'applied_p99_typ_ms', '{:.3f}', '<= 2 periods'),
+    ('loop latency, applied, p99 ms, worst s', 'applied_p99_ms', '{:.3f}', '<= 2 periods'),
     ('loop latency, applied, max ms', 'applied_max_ms', '{:.2f}', ''),
     ('loop latency, round trip, p50 ms', 'round_p50_ms', '{:.3f}', ''),
     ('loop latency, round trip, p99, med. s', 'round_p99_typ_ms', '{:.3f}', ''),
     ('loop latency, round trip, p99, worst s', 'round_p99_ms', '{:.3f}', ''),
-    ('commands answered per s', 'answered_hz', '{:.0f}', '1000'),
+    ('commands answered per s', 'answered_hz', '{:.0f}', '>= 0.99x IMU'),
     ('real-time factor, run', 'rtf_run', '{:.4f}', '1.000 +/- 0.001'),
     ('real-time factor, lowest 0.1 s', 'rtf_short_min', '{:.3f}', ''),
     ('skipped periods', 'skipped', '{}', '0'),
@@ -257,18 +265,20 @@ def main():
                         help='simulated s per lockstep run (default 20)')
     parser.add_argument('--only', choices=('realtime', 'lockstep'), help='one part only')
     args = parser.parse_args()
+    targets = Targets('bench_hil')
     print(f'closed-loop benchmark at {SPEED:g} m/s, damper gain {GAIN:g} N m s/rad: '
           f'{args.runs} runs (min/median), ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, '
           f'load average {os.getloadavg()[0]:.2f} at the start', flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         if args.only != 'lockstep':
-            report_realtime(args, work)
+            report_realtime(args, work, targets)
         if args.only != 'realtime':
-            report_lockstep(args, work)
+            report_lockstep(args, work, targets)
+    return targets.report()
 
 
-def report_realtime(args, work):
+def report_realtime(args, work, targets):
     rt = [realtime_run(args.duration, work) for _ in range(args.runs)]
     print(f'\nreal time at 1 kHz (IMU at 1 kHz answered by the damper), '
           f'{args.duration:g} s measured per run')
@@ -278,8 +288,22 @@ def report_realtime(args, work):
               f'{cell([r.get(key, float("nan")) for r in rt], fmt):>16s}')
     print(f'(exit status of the damper: {sorted({r["exit_damper"] for r in rt})})')
 
+    def med(key):
+        return _median([r.get(key, float('nan')) for r in rt])
+    for key, what in (('applied_p99_typ_ms', 'median second'), ('applied_p99_ms', 'worst second')):
+        targets.check(f'real time: applied loop latency p99, {what} / period', med(key)
+                      / PERIOD_MS, '<=', 2.0, 'the 1 ms period')
+    targets.check('real time: commands answered / IMU rate', med('answered_hz') / IMU_RATE_HZ,
+                  '>=', 0.99, 'the IMU rate')
+    targets.within('real time: real-time factor over the run', med('rtf_run'), 0.999, 1.001,
+                   'real time')
+    for key in ('skipped', 'stale_drops', 'unmatched'):
+        targets.check(f'real time: {key}', max(r.get(key, -1) for r in rt), '==', 0)
+    targets.check('real time: exit status gear_sim, damper', max(
+        max(r['exit_plant'], r['exit_damper']) for r in rt), '==', 0)
 
-def report_lockstep(args, work):
+
+def report_lockstep(args, work, targets):
     ls = [lockstep_run(args.lockstep_s, work) for _ in range(args.runs)]
     local = [in_process(args.lockstep_s) for _ in range(args.runs)]
     print(f'\nlockstep closed loop, {args.lockstep_s:g} simulated s per run, '
@@ -293,7 +317,10 @@ def report_lockstep(args, work):
     ratio = statistics.median(r['throughput'] for r in local) / statistics.median(
         r['throughput'] for r in ls)
     print(f'{"ratio (one process / over DDS), medians":44s} {ratio:>14.1f}')
+    targets.check('lockstep: timeouts', max(r['timeouts'] for r in ls), '==', 0)
+    targets.check('lockstep: exit status gear_sim, damper', max(
+        max(r['exit_plant'], r['exit_damper']) for r in ls), '==', 0)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -64,7 +64,10 @@ def _report(args) -> int:
         return EXIT_REFUSED
     series, summaries = [], []
     for path in args.runs:
-        s = run_report.load_series(path, report=warner(PROG))
+        if args.plots is None:       # streamed: memory flat in the run's length
+            summaries.append(run_report.summarize_file(path, report=warner(PROG)))
+            continue
+        s = run_report.load_series(path, report=warner(PROG))    # plots need the series
         series.append(s)
         summaries.append(run_report.summarize(s))
     result = {'runs': summaries}

@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from shimmy_ros.core.analysis import oscillation, stability
+from shimmy_ros.core.analysis import oscillation
 from shimmy_ros.core.errors import RunFileError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
@@ -209,14 +209,11 @@ def _positive(value: Any) -> Optional[float]:
     return None
 
 
-def load_series(path: Path, library: Optional[MessageLibrary] = None,
-                report=None) -> RunSeries:
-    """Read a run file into time series, streaming (a truncated file up to its last chunk).
+def _scan_run(path: Path, library: Optional[MessageLibrary], report,
+              each_batch=None) -> tuple:
+    """One pass over a run file: (scan, channels), the channels holding what was read.
 
-    Only what the analysis needs is kept (per gear state: stamp, psi, delta, wheel rate; per
-    wrench: the lateral force), decoded chunk by chunk with the fixed layouts, so memory and
-    time grow with the file's length at a few tens of bytes per message. ``report``
-    receives the warnings' texts; without it they are issued as TruncatedRunWarning.
+    ``each_batch(channels)`` is called after every batch (it may take the columns away).
     """
     library = library or MessageLibrary()
     scan = RunScan(path)
@@ -245,11 +242,18 @@ def load_series(path: Path, library: Optional[MessageLibrary] = None,
                 channel.add(batch.log_time[select], batch.sequence[select])
             else:
                 read(channel, batch, select, library.codec(channel.type_name))
+        if each_batch is not None:
+            each_batch(channels)
     for text in scan.warnings():
         if report is None:
-            warnings.warn(text, TruncatedRunWarning, stacklevel=2)
+            warnings.warn(text, TruncatedRunWarning, stacklevel=3)
         else:
             report(text)
+    return scan, channels
+
+
+def _roles(path: Path, scan, channels, report):
+    """(metadata, topics, the gear_states channel, wheel radius or None) of a scanned run."""
     meta = decode_run_metadata(scan.metadata)
     topics = meta.get('topics', {})
     states = _choose(channels, topics, 'gear_states')
@@ -262,23 +266,44 @@ def load_series(path: Path, library: Optional[MessageLibrary] = None,
     if radius is None and meta:
         message = f'{path}: its metadata has no usable wheel_radius_m: speeds are wheel rates'
         report(message) if report is not None else warnings.warn(message, TruncatedRunWarning)
+    return meta, topics, states, radius
+
+
+def _diverged(channels, topics, meta, last_state_s: Optional[float]) -> bool:
+    """Whether the run diverged: its events or diagnostics say so, or the clock ran on."""
+    diverged = False
+    clock = _choose(channels, topics, 'clock')
+    if clock is not None and last_state_s is not None and clock.count:
+        # states stop at a divergence while the clock runs on
+        period = meta.get('period_s', 0.0)
+        period = float(period) if _positive(period) else 0.0
+        diverged = clock.last_log * 1e-9 > last_state_s + 2.5 * period
+    for key in ('diagnostics', 'events'):
+        channel = _choose(channels, topics, key)
+        if channel is not None:
+            diverged = diverged or channel.diverged
+    return bool(diverged)
+
+
+def load_series(path: Path, library: Optional[MessageLibrary] = None,
+                report=None) -> RunSeries:
+    """Read a run file into time series, streaming (a truncated file up to its last chunk).
+
+    Only what the analysis needs is kept (per gear state: stamp, psi, delta, wheel rate; per
+    wrench: the lateral force), decoded chunk by chunk with the fixed layouts, so memory and
+    time grow with the file's length at a few tens of bytes per message (for a report in
+    memory flat in the run's length, :func:`summarize_file`). ``report`` receives the
+    warnings' texts; without it they are issued as TruncatedRunWarning.
+    """
+    scan, channels = _scan_run(path, library, report)
+    meta, topics, states, radius = _roles(path, scan, channels, report)
     columns = states.sorted_columns()
     t = columns['stamp'].astype(float) * 1e-9
     speed = columns['wheel'] * (radius or 1.0)
     wrench = _choose(channels, topics, 'tire_wrench')
     force = wrench.sorted_columns()['force'] if wrench is not None and wrench.count else \
         np.zeros(0)
-    diverged = False
-    clock = _choose(channels, topics, 'clock')
-    if clock is not None and t.size and clock.count:
-        # states stop at a divergence while the clock runs on
-        period = meta.get('period_s', 0.0)
-        period = float(period) if _positive(period) else 0.0
-        diverged = clock.last_log * 1e-9 > t[-1] + 2.5 * period
-    for key in ('diagnostics', 'events'):
-        channel = _choose(channels, topics, key)
-        if channel is not None:
-            diverged = diverged or channel.diverged
+    diverged = _diverged(channels, topics, meta, float(t[-1]) if t.size else None)
     t0 = int(columns['stamp'][0]) if t.size else 0
     if t.size:
         t = t - t[0]
@@ -294,6 +319,79 @@ def load_series(path: Path, library: Optional[MessageLibrary] = None,
     return RunSeries(Path(path).name, t, columns['psi'], columns['delta'], speed,
                      force[:n] if n else np.zeros(0), bool(diverged), meta,
                      command[0], command[1], applied[0], applied[1])
+
+
+class _Unordered(Exception):
+    """A channel the report uses is not in (log time, sequence) order in the file."""
+
+
+_ROLES = ('gear_states', 'tire_wrench', 'actuator_command', 'actuator_applied')
+
+
+def summarize_file(path: Path, library: Optional[MessageLibrary] = None,
+                   report=None) -> Dict[str, Any]:
+    """:func:`summarize` of a run file, in memory flat in the run's length.
+
+    The file is read twice, keeping nothing per message: first for its channels, metadata
+    and last speed, then through a :class:`~shimmy_ros.core.analysis.run_stream.RunReduction`.
+    A file whose report channels are out of order (none of this package's) is read into
+    memory instead (:func:`load_series`). ``report`` as for :func:`load_series`.
+    """
+    from shimmy_ros.core.analysis.run_stream import RunReduction
+    library = library or MessageLibrary()
+    ends = {}
+
+    def last_rows(channels):
+        for cid, channel in channels.items():
+            if channel.columns:
+                columns = channel.sorted_columns()
+                if 'stamp' in columns and columns['stamp'].size:
+                    first = ends.get(cid, (None,))[0]
+                    ends[cid] = (columns['stamp'][0] if first is None else first,
+                                 {k: v[-1] for k, v in columns.items()})
+    scan, channels = _scan_run(path, library, report, last_rows)
+    meta, topics, states, radius = _roles(path, scan, channels, report)
+    role = {key: _choose(channels, topics, key, by_type=key in ('gear_states', 'tire_wrench'))
+            for key in _ROLES}
+    if any(c is not None and not c.ordered for c in role.values()):
+        return summarize(load_series(path, library, report=lambda text: None))
+    usable = {key: c for key, c in role.items() if c is not None and c.count and (
+        key in ('gear_states', 'tire_wrench') or not c.error)}     # as load_series takes them
+    cids = {key: next(cid for cid, c in channels.items() if c is usable[key]) for key in usable}
+    state_id = cids.get('gear_states')
+    if state_id not in ends:
+        return summarize(load_series(path, library, report=lambda text: None))
+    first_stamp, last = ends[state_id]
+    diverged = _diverged(channels, topics, meta, float(last['stamp']) * 1e-9)
+    scale = radius or 1.0
+    reduction = RunReduction(float(last['wheel']) * scale, CONSTANT_SPEED_TOLERANCE,
+                             LINEAR_LIMIT_RAD, SKIP_S)
+    t0 = float(first_stamp) * 1e-9
+
+    def feed(channels):
+        for key, cid in cids.items():
+            channel = channels.get(cid)
+            if channel is None or not channel.columns:
+                continue
+            if not channel.ordered:
+                raise _Unordered(key)
+            columns = channel.sorted_columns()
+            if key == 'gear_states':
+                reduction.states(columns['stamp'].astype(float) * 1e-9 - t0, columns['psi'],
+                                 columns['wheel'] * scale)
+            elif key == 'tire_wrench':
+                reduction.force(columns['force'])
+            elif not channel.error:
+                (reduction.commanded if key == 'actuator_command' else
+                 reduction.applied_moments)(columns['torque'])
+        for channel in channels.values():     # the others: counts and flags only
+            channel.columns.clear()
+            channel.log, channel.seq = [], []
+    try:
+        _scan_run(path, library, lambda text: None, feed)
+    except _Unordered:
+        return summarize(load_series(path, library, report=lambda text: None))
+    return _summary(Path(path).name, reduction, diverged)
 
 
 def envelope(time_s: np.ndarray, signal: np.ndarray):
@@ -323,47 +421,54 @@ def onset_speed(time_s: np.ndarray, speed_m_s: np.ndarray, psi_rad: np.ndarray
 
 def summarize(series: RunSeries) -> Dict[str, Any]:
     """The per-run report (JSON-ready)."""
-    t, psi, v = series.time_s, series.psi_rad, series.speed_m_s
+    from shimmy_ros.core.analysis.run_stream import RunReduction
+    v = series.speed_m_s
+    reduction = RunReduction(float(v[-1]) if v.size else 0.0, CONSTANT_SPEED_TOLERANCE,
+                             LINEAR_LIMIT_RAD, SKIP_S)
+    reduction.states(series.time_s, series.psi_rad, v)
+    reduction.force(series.lateral_force_n)
+    reduction.commanded(series.command_nm)
+    reduction.applied_moments(series.applied_nm)
+    return _summary(series.name, reduction, series.diverged)
+
+
+def _summary(name: str, reduction, diverged: bool) -> Dict[str, Any]:
+    """The per-run report from a run's reductions (run_stream.RunReduction)."""
+    r = reduction
+    some = r.samples > 0
     out: Dict[str, Any] = {
-        'run': series.name, 'samples': int(t.size),
-        'duration_s': float(t[-1]) if t.size else 0.0,
-        'speed_min_m_s': float(v.min()) if v.size else None,
-        'speed_max_m_s': float(v.max()) if v.size else None,
-        'peak_shimmy_angle_rad': float(np.max(np.abs(psi))) if psi.size else None,
-        'peak_lateral_force_n': (float(np.max(np.abs(series.lateral_force_n)))
-                                 if series.lateral_force_n.size else None),
+        'run': name, 'samples': int(r.samples),
+        'duration_s': r.t_end if some else 0.0,
+        'speed_min_m_s': r.v_min if some else None,
+        'speed_max_m_s': r.v_max if some else None,
+        'peak_shimmy_angle_rad': r.psi_peak if some else None,
+        'peak_lateral_force_n': r.force_peak if r.force_count else None,
         'growth_rate_per_s': None, 'frequency_hz': None, 'estimate_speed_m_s': None,
         'estimate_window_s': None, 'onset_speed_m_s': None,
         'limit_cycle_amplitude_rad': None, 'limit_cycle_frequency_hz': None,
         'verdict': 'unknown'}
-    if t.size < 10:
+    if r.samples < 10:
         return out
-    # the final stretch at nearly constant speed
-    ref = v[-1]
-    tol = CONSTANT_SPEED_TOLERANCE * max(abs(ref), 1e-9)
-    off = np.flatnonzero(np.abs(v - ref) > tol)
-    start = int(off[-1]) + 1 if off.size else 0
-    large = np.flatnonzero(np.abs(psi[start:]) > LINEAR_LIMIT_RAD)
-    stop = start + int(large[0]) if large.size else t.size
-    est = stability.time_domain_estimate(t[start:stop], psi[start:stop], skip_s=SKIP_S)
+    # the final stretch at nearly constant speed (before |psi| leaves the linear range)
+    est, mean_speed, window = r.stretch.estimate()
     if est is not None:
         out.update(growth_rate_per_s=est.growth_rate_per_s, frequency_hz=est.frequency_hz,
-                   estimate_speed_m_s=float(np.mean(v[start:stop])),
-                   estimate_window_s=float(t[stop - 1] - t[start]))
-    if float(v.max() - v.min()) > tol:
-        out['onset_speed_m_s'] = onset_speed(t, v, psi)
-    if series.command_nm.size:
-        c = series.command_nm
-        out.update(commands=int(c.size), peak_command_nm=float(np.max(np.abs(c))),
-                   rms_command_nm=float(np.sqrt(np.mean(c * c))))
-    if series.applied_nm.size:
-        out['peak_applied_nm'] = float(np.max(np.abs(series.applied_nm)))
+                   estimate_speed_m_s=mean_speed, estimate_window_s=window)
+    if float(r.v_max - r.v_min) > r.tol:
+        onset = r.onset()
+        out['onset_speed_m_s'] = None if onset is None else onset[1]
+    if r.commands:
+        out.update(commands=int(r.commands), peak_command_nm=r.command_peak,
+                   rms_command_nm=float(np.sqrt(r.command_sq / r.commands)))
+    if r.applied:
+        out['peak_applied_nm'] = r.applied_peak
     # a run that ends in sustained shimmy: the settled limit cycle (oscillation module)
+    t, psi, v = r.last()
     settled = oscillation.settled_limit_cycle(t, psi, v)
     if settled is not None:
         out.update(limit_cycle_amplitude_rad=settled.amplitude_rad,
                    limit_cycle_frequency_hz=settled.frequency_hz)
-    if series.diverged:
+    if diverged:
         out['verdict'] = 'diverged'
     elif settled is not None:
         out['verdict'] = 'limit_cycle'
