@@ -124,7 +124,8 @@ def main():
     print(f'    solve_ivp RK45 rtol {rtol:.0e} (loosest reaching it): {t_ivp * 1e3:8.1f} ms  '
           f'max|psi err| {err_ivp:.2e} rad')
     print(f'    ratio solve_ivp / RK4: {t_ivp / t_rk4:.1f}x (target >= 2x)')
-    targets.check('(a) RK4 60 s run, x real time', duration / t_rk4, '>=', 100.0, 'real time')
+    targets.check(f'(a) RK4 {duration:g} s run, x real time', duration / t_rk4, '>=', 100.0,
+                  'real time')
     targets.check('(a) solve_ivp RK45 / RK4 at the same accuracy', t_ivp / t_rk4, '>=', 2.0,
                   'the RK4 run')
 
@@ -161,7 +162,7 @@ def main():
     t_ivp_subset = time.perf_counter() - t0
     t_ivp_all = t_ivp_subset * len(speeds) / len(subset)
     print(f'\n(c) sweep of {len(speeds)} runs x 10 s (RK4, 1 ms; runs that leave the model '
-          f'range stop there, in both solvers): {t_sweep:.2f} s (target <= 5 s); '
+          f'range stop there, in both solvers): {t_sweep:.2f} s; '
           f'{len(peaks)} peaks computed')
     how = 'measured' if args.full else f'scaled from {len(subset)} runs'
     print(f'    looping solve_ivp RK45 rtol {rtol:.0e}: {t_ivp_all:.1f} s ({how}) '

@@ -121,6 +121,11 @@ def test_monte_carlo_results_file_summary_and_figure(reference):
         assert r['peak_psi_rad'] >= 1e-3                  # the initial disturbance
     summary = json.loads((reference / results.SUMMARY).read_text())
     assert summary['package_version'] == '0.1.0' and summary['samples'] == 80
+    # what byte-identical holds for: this client's code paths (docs/reproducibility.md)
+    import numpy
+    paths = summary['code_paths']
+    assert paths['numpy'] == numpy.__version__ and isinstance(paths['numpy_simd'], list)
+    assert paths['machine'] and paths['numba_cpu']
     assert summary['spec']['monte_carlo']['seed'] == 3
     assert summary['chunks'] == {'size': CHUNK, 'total': CHUNKS, 'computed': CHUNKS,
                                  'reused': 0}

@@ -11,6 +11,31 @@ from shimmy_ros.core.study import execution, results
 from shimmy_ros.core.study.spec import MONTE_CARLO, StudySpec
 
 
+def code_paths() -> Dict[str, Any]:
+    """What the last bits of this process's numbers depend on, beside the code and the spec.
+
+    numpy chooses its SIMD kernels (``numpy_simd``: the dispatch targets in use) and numba
+    compiles for a CPU (``numba_cpu``) by the machine: results are identical to the byte
+    between machines where these, the machine type and both versions agree (docs/
+    reproducibility.md), and within a tolerance elsewhere.
+    """
+    import numba
+    import numpy as np
+    try:
+        from numpy._core import _multiarray_umath as umath
+    except ImportError:                              # numpy 1.x
+        from numpy.core import _multiarray_umath as umath
+    features = getattr(umath, '__cpu_features__', {})
+    simd = [t for t in getattr(umath, '__cpu_dispatch__', ()) if features.get(t)]
+    try:
+        import llvmlite.binding as llvm
+        host = llvm.get_host_cpu_name()
+    except (ImportError, RuntimeError):
+        host = None
+    return {'machine': platform.machine(), 'numpy': np.__version__, 'numba': numba.__version__,
+            'numpy_simd': simd, 'numba_cpu': numba.config.CPU_NAME or host}
+
+
 def finish(spec: StudySpec, report: execution.RunReport, started: float,
            figures: bool = True, command: Optional[list] = None) -> Dict[str, Any]:
     """Write summary.json (and the figures) of a study whose results file is complete.
@@ -22,7 +47,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     summary: Dict[str, Any] = {
         'format': 'shimmy_ros.study.summary/1',
         'name': spec.name, 'kind': spec.kind, 'package_version': __version__,
-        'python': platform.python_version(), 'command': command,
+        'python': platform.python_version(), 'command': command, 'code_paths': code_paths(),
         'spec_sha256': spec.sha256(), 'spec': spec.normalized, 'base_file': spec.base_file,
         'samples': spec.samples, 'varied': spec.varied,
         'results_file': str(directory / results.RESULTS),
