@@ -176,7 +176,8 @@ def main():
             show('2 workers', par_t, n)
             ratio = [min(serial_t) / min(par_t), statistics.median(serial_t)
                      / statistics.median(par_t)]
-            print(f'    speed-up {ratio[0]:.2f}x best, {ratio[1]:.2f}x median (target >= 1.8x); '
+            aim = ' (target >= 1.8x)' if s is s_cv else ''
+            print(f'    speed-up {ratio[0]:.2f}x best, {ratio[1]:.2f}x median{aim}; '
                   f'{1e3 / one:.3f} ms a sample serial')
             if s is s_cv:
                 targets.check('(a) critical velocities: 2-worker speed-up (medians)', ratio[1],

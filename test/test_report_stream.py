@@ -69,11 +69,24 @@ def test_summary_fed_in_chunks_equals_the_whole_arrays(case):
     from shimmy_ros.core.analysis.run_stream import RunReduction
     r = RunReduction(v[-1], run_report.CONSTANT_SPEED_TOLERANCE, run_report.LINEAR_LIMIT_RAD,
                      run_report.SKIP_S)
+    guess = RunReduction(None, run_report.CONSTANT_SPEED_TOLERANCE,
+                         run_report.LINEAR_LIMIT_RAD, run_report.SKIP_S)
     rng = np.random.default_rng(1)
     for lo, hi in _chunks(t.size, rng):
-        r.states(t[lo:hi], psi[lo:hi], v[lo:hi])
-        r.force(100 * psi[lo:hi])
+        for reduction in (r, guess):
+            reduction.states(t[lo:hi], psi[lo:hi], v[lo:hi])
+            reduction.force(100 * psi[lo:hi])
     _same(whole, run_report._summary('x', r, False))
+    # without the final speed up front: the guessed final stretch holds for a run that
+    # ends at a constant speed (and when it holds, it gives the same figures)
+    assert guess.exact() or case == 'ramp'
+    if guess.exact():
+        _same(whole, run_report._summary('x', guess, False))
+    # a slow ramp whose final band spans chunks: the guess cannot tell, and says so
+    slow = RunReduction(None, 0.01, 0.02, 0.5)
+    for lo in range(0, t.size, 100):
+        slow.states(t[lo:lo + 100], psi[lo:lo + 100], 10.0 + 0.01 * t[lo:lo + 100])
+    assert not slow.exact()
     # and the figures are there: the estimate, the onset, the settled cycle of each signal
     if case == 'decaying':
         assert whole['growth_rate_per_s'] == pytest.approx(-0.5, rel=0.02)

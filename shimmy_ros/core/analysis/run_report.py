@@ -213,7 +213,8 @@ def _scan_run(path: Path, library: Optional[MessageLibrary], report,
               each_batch=None) -> tuple:
     """One pass over a run file: (scan, channels), the channels holding what was read.
 
-    ``each_batch(channels)`` is called after every batch (it may take the columns away).
+    ``each_batch(scan, channels)`` is called after every batch (it may take the columns
+    away).
     """
     library = library or MessageLibrary()
     scan = RunScan(path)
@@ -243,7 +244,7 @@ def _scan_run(path: Path, library: Optional[MessageLibrary], report,
             else:
                 read(channel, batch, select, library.codec(channel.type_name))
         if each_batch is not None:
-            each_batch(channels)
+            each_batch(scan, channels)
     for text in scan.warnings():
         if report is None:
             warnings.warn(text, TruncatedRunWarning, stacklevel=3)
@@ -261,12 +262,16 @@ def _roles(path: Path, scan, channels, report):
         raise RunFileError(f'{path}: no sensor_msgs/msg/JointState gear_states channel')
     if states.error:
         raise RunFileError(f'{path}: {states.error}')
-    gear = meta.get('gear_parameters')
-    radius = _positive(gear.get('wheel_radius_m')) if isinstance(gear, dict) else None
+    radius = _radius(meta)
     if radius is None and meta:
         message = f'{path}: its metadata has no usable wheel_radius_m: speeds are wheel rates'
         report(message) if report is not None else warnings.warn(message, TruncatedRunWarning)
     return meta, topics, states, radius
+
+
+def _radius(meta) -> Optional[float]:
+    gear = meta.get('gear_parameters')
+    return _positive(gear.get('wheel_radius_m')) if isinstance(gear, dict) else None
 
 
 def _diverged(channels, topics, meta, last_state_s: Optional[float]) -> bool:
@@ -332,16 +337,85 @@ def summarize_file(path: Path, library: Optional[MessageLibrary] = None,
                    report=None) -> Dict[str, Any]:
     """:func:`summarize` of a run file, in memory flat in the run's length.
 
-    The file is read twice, keeping nothing per message: first for its channels, metadata
-    and last speed, then through a :class:`~shimmy_ros.core.analysis.run_stream.RunReduction`.
-    A file whose report channels are out of order (none of this package's) is read into
-    memory instead (:func:`load_series`). ``report`` as for :func:`load_series`.
+    The file is read once, keeping nothing per message, through a
+    :class:`~shimmy_ros.core.analysis.run_stream.RunReduction` that guesses the final
+    stretch at constant speed; where the guess does not hold (a run that ends accelerating),
+    or the channels' roles became known only later in the file, it is read twice (first for
+    its last speed). A file whose report channels are out of order (none of this package's)
+    is read into memory instead (:func:`load_series`). ``report`` as for
+    :func:`load_series`.
     """
     from shimmy_ros.core.analysis.run_stream import RunReduction
     library = library or MessageLibrary()
+    reduction = RunReduction(None, CONSTANT_SPEED_TOLERANCE, LINEAR_LIMIT_RAD, SKIP_S)
+    fixed: Dict[str, Any] = {}         # the roles, scale and first stamp used while streaming
+
+    def drop(channels):
+        for channel in channels.values():
+            channel.columns.clear()
+            channel.log, channel.seq = [], []
+
+    def stream(scan, channels):
+        if fixed.get('late'):            # read twice instead: keep nothing now
+            drop(channels)
+            return
+        if not fixed:
+            meta = decode_run_metadata(scan.metadata)
+            topics = meta.get('topics', {})
+            states = _choose(channels, topics, 'gear_states')
+            if states is None or not states.columns or states.error:
+                if any(c.columns for c in channels.values()):
+                    fixed['late'] = True
+                drop(channels)
+                return
+            fixed['roles'] = {key: _choose(channels, topics, key,
+                                           by_type=key in ('gear_states', 'tire_wrench'))
+                              for key in _ROLES}
+            fixed['scale'] = _radius(meta) or 1.0
+            fixed['t0'] = None
+        for key, channel in fixed['roles'].items():
+            if channel is None or not channel.columns or not channel.ordered:
+                continue
+            columns = channel.sorted_columns()
+            if key == 'gear_states':
+                if fixed['t0'] is None:
+                    fixed['t0'] = float(columns['stamp'][0]) * 1e-9
+                fixed['last_stamp'] = int(columns['stamp'][-1])
+                reduction.states(columns['stamp'].astype(float) * 1e-9 - fixed['t0'],
+                                 columns['psi'], columns['wheel'] * fixed['scale'])
+            elif key == 'tire_wrench':
+                reduction.force(columns['force'])
+            else:
+                (reduction.commanded if key == 'actuator_command' else
+                 reduction.applied_moments)(columns['torque'])
+        for channel in channels.values():     # the others: counts and flags only
+            if channel.ordered:
+                channel.columns.clear()
+                channel.log, channel.seq = [], []
+    scan, channels = _scan_run(path, library, report, stream)
+    meta, topics, states, radius = _roles(path, scan, channels, report)
+    roles = {key: _choose(channels, topics, key, by_type=key in ('gear_states', 'tire_wrench'))
+             for key in _ROLES}
+    held = (fixed and not fixed.get('late') and fixed['t0'] is not None
+            and all(roles[k] is fixed['roles'][k] for k in _ROLES)
+            and (radius or 1.0) == fixed['scale'] and reduction.exact()
+            and all(c is None or (c.ordered and (k in ('gear_states', 'tire_wrench')
+                                                 or not c.error)) for k, c in roles.items()))
+    if not held:
+        return _two_passes(path, library, lambda text: None)
+    diverged = _diverged(channels, topics, meta, float(fixed['last_stamp']) * 1e-9)
+    return _summary(Path(path).name, reduction, diverged)
+
+
+def _two_passes(path: Path, library: MessageLibrary, report) -> Dict[str, Any]:
+    """:func:`summarize_file` reading the file twice.
+
+    First its channels, metadata and last speed, then the reductions against that speed.
+    """
+    from shimmy_ros.core.analysis.run_stream import RunReduction
     ends = {}
 
-    def last_rows(channels):
+    def last_rows(scan, channels):
         for cid, channel in channels.items():
             if channel.columns:
                 columns = channel.sorted_columns()
@@ -368,7 +442,7 @@ def summarize_file(path: Path, library: Optional[MessageLibrary] = None,
                              LINEAR_LIMIT_RAD, SKIP_S)
     t0 = float(first_stamp) * 1e-9
 
-    def feed(channels):
+    def feed(scan, channels):
         for key, cid in cids.items():
             channel = channels.get(cid)
             if channel is None or not channel.columns:

@@ -62,15 +62,24 @@ class PeakStream:
 class _Stretch:
     """The final stretch at constant speed, growth estimate (stability.time_domain_estimate).
 
-    Restarted after every sample off the final speed; it stops before the first |psi| above
-    the linear limit. Keeps the refined peaks of |psi| after the first ``skip_s``.
+    Restarted after every sample off the final speed ``ref`` (a fraction ``tolerance`` of
+    it); it stops before the first |psi| above the linear limit. Keeps the refined peaks of
+    |psi| after the first ``skip_s``. Without ``ref`` (the final speed not known yet) it
+    guesses that each chunk's last speed is the final one; :meth:`holds_for` tells at the
+    end whether the stretch so found is the final stretch of the final speed.
     """
 
-    def __init__(self, ref: float, tol: float, limit: float, skip_s: float):
-        self.ref, self.tol, self.limit, self.skip_s = ref, tol, limit, skip_s
+    def __init__(self, ref: Optional[float], tolerance: float, limit: float, skip_s: float):
+        self.ref, self.fraction, self.limit, self.skip_s = ref, tolerance, limit, skip_s
+        self.tol = None if ref is None else self._band(ref)
+        self.v_before: Optional[float] = None     # the sample before the stretch, if any
         self.restart()
 
+    def _band(self, speed: float) -> float:
+        return self.fraction * max(abs(speed), 1e-9)
+
     def restart(self) -> None:
+        self.v_lo, self.v_hi, self.all = math.inf, -math.inf, 0
         self.t_start: Optional[float] = None
         self.t_last: Optional[float] = None
         self.v_sum, self.count = 0.0, 0
@@ -82,12 +91,23 @@ class _Stretch:
         self.n_peaks = 0
 
     def feed(self, t: np.ndarray, psi: np.ndarray, v: np.ndarray) -> None:
-        off = np.flatnonzero(np.abs(v - self.ref) > self.tol)
+        if not t.size:
+            return
+        # the band of the final speed, or of this chunk's last speed as a guess of it
+        centre = self.ref if self.ref is not None else float(v[-1])
+        tol = self.tol if self.ref is not None else self._band(centre)
+        off = np.flatnonzero(np.abs(v - centre) > tol)
         if off.size:
+            last = int(off[-1])
             self.restart()
-            first = int(off[-1]) + 1
-            t, psi, v = t[first:], psi[first:], v[first:]
-        if self.stopped or not t.size:
+            self.v_before = float(v[last])
+            t, psi, v = t[last + 1:], psi[last + 1:], v[last + 1:]
+        if not t.size:
+            return
+        self.v_lo = float(np.min((self.v_lo, v.min())))
+        self.v_hi = float(np.max((self.v_hi, v.max())))
+        self.all += t.size
+        if self.stopped:
             return
         y = np.abs(psi)
         large = np.flatnonzero(y > self.limit)
@@ -103,6 +123,19 @@ class _Stretch:
             self.count += t.size
             kept = t >= self.t_start + self.skip_s
             self._feed_kept(t[kept], y[kept], v[kept])
+
+    def holds_for(self, final_speed: float) -> bool:
+        """Whether this stretch is the final stretch of a run that ends at ``final_speed``.
+
+        True when every sample of it is within the band of the final speed and the sample
+        before it (if any) is not: the final stretch then starts where this one does.
+        """
+        if self.ref is not None:
+            return True
+        tol = self._band(final_speed)
+        return bool(self.all and abs(self.v_lo - final_speed) <= tol
+                    and abs(self.v_hi - final_speed) <= tol
+                    and (self.v_before is None or abs(self.v_before - final_speed) > tol))
 
     def _feed_kept(self, t, y, v) -> None:
         if self.dt is None and t.size:        # t[1] - t[0] of the kept samples
@@ -140,16 +173,20 @@ class _Stretch:
 class RunReduction:
     """What :func:`run_report.summarize` needs of a run, fed in order, chunk by chunk.
 
-    ``final_speed_m_s`` is the run's last speed (its final stretch is measured against it).
-    Feed :meth:`states` with the run's time (from its first state), psi and speed; the
-    lateral force, the actuator's commanded and applied moments with their own methods.
+    ``final_speed_m_s`` is the run's last speed (its final stretch is measured against it);
+    None when it is not known yet: the final stretch is then guessed, and :meth:`exact`
+    tells at the end whether the guess held (always, when the run ends at a constant speed
+    reached from another one or held from the start). Feed :meth:`states` with the run's
+    time (from its first state), psi and speed; the lateral force, the actuator's commanded
+    and applied moments with their own methods.
     """
 
-    def __init__(self, final_speed_m_s: float, tolerance: float, linear_limit_rad: float,
-                 skip_s: float, tail_s: float = 2.0):
-        ref = float(final_speed_m_s)
-        self.tol = tolerance * max(abs(ref), 1e-9)
-        self.stretch = _Stretch(ref, self.tol, linear_limit_rad, skip_s)
+    def __init__(self, final_speed_m_s: Optional[float], tolerance: float,
+                 linear_limit_rad: float, skip_s: float, tail_s: float = 2.0):
+        self.fraction = tolerance
+        ref = None if final_speed_m_s is None else float(final_speed_m_s)
+        self.stretch = _Stretch(ref, tolerance, linear_limit_rad, skip_s)
+        self.v_last = math.nan
         self.samples = 0
         self.t_end = 0.0
         self.v_min, self.v_max = math.inf, -math.inf
@@ -172,6 +209,7 @@ class RunReduction:
             return
         self.samples += t.size
         self.t_end = float(t[-1])
+        self.v_last = float(v[-1])
         self.v_min = float(np.min((self.v_min, v.min())))       # NaN carries, as np.min
         self.v_max = float(np.max((self.v_max, v.max())))
         self.psi_peak = float(np.max((self.psi_peak, np.max(np.abs(psi)))))
@@ -209,6 +247,16 @@ class RunReduction:
         if values.size:
             self.applied += values.size
             self.applied_peak = float(np.max((self.applied_peak, np.max(np.abs(values)))))
+
+    @property
+    def tol(self) -> float:
+        """The constant-speed band of the run's final speed, m/s."""
+        final = self.v_last if self.stretch.ref is None else self.stretch.ref
+        return self.fraction * max(abs(final), 1e-9)
+
+    def exact(self) -> bool:
+        """Whether the figures are those of the whole arrays (see the class docstring)."""
+        return self.samples == 0 or self.stretch.holds_for(self.v_last)
 
     def onset(self) -> Optional[Tuple[float, float]]:
         """(smallest envelope peak after the first, speed there), or None.
