@@ -12,7 +12,8 @@
     (submit, compute_chunk, result back), wall time per chunk minus the compute.
 (d) 10^5 critical velocities end to end with ``run_study`` on 2 workers (cluster start,
     Parquet chunks, results file, summary). Target: <= 0.75x the serial compute time of the
-    same samples at the rate of (a) (was <= 60 s; README 11.1 s against 18 s serial, 0.61x).
+    same samples at the rate of (a) (was <= 60 s; README 11.1 s against 18 s serial, 0.61x);
+    printed, not judged, with --quick (10^4 samples, where the cluster's start weighs more).
 (e) accuracy of the fast critical velocity against the reference (xtol 1e-10) on random
     plausible sets and the default gear. Target: they agree on found / none for every set.
 
@@ -225,9 +226,10 @@ def main():
           f'= {statistics.median(totals) * rates[cases[0][0]] / n_big:.2f}x the serial '
           f'compute (target <= 0.75x); computing {min(computes):.1f} s best; chunks of '
           f'{summary["chunks"]["size"]}; fallbacks {summary["critical_velocity_fallbacks"]}')
-    targets.check('(d) run_study on 2 workers, end to end / serial compute (medians)',
-                  statistics.median(totals) * rates[cases[0][0]] / n_big, '<=', 0.75,
-                  'the serial compute at the rate of (a)')
+    if not args.quick:          # 10^4 samples: the cluster's start-up weighs 10x more
+        targets.check('(d) run_study on 2 workers, end to end / serial compute (medians)',
+                      statistics.median(totals) * rates[cases[0][0]] / n_big, '<=', 0.75,
+                      'the serial compute at the rate of (a)')
     p = summary['shimmy_below_reference_speed']
     print(f'    P(shimmy below {p["speed_km_h"]:.0f} km/h) = {p["probability"]:.4f}, 95 % CI '
           f'{p["confidence_interval"][0]:.4f}-{p["confidence_interval"][1]:.4f}')
