@@ -16,8 +16,12 @@ subscriber's arrivals of gear_states (start-up excluded), with the same closed l
 one process without DDS (:class:`LockstepLoop`, no recording) beside it: the cost of the
 handshake over DDS. Each cell is min / median of ``--runs`` runs.
 
-Targets, as ratios to the 1 ms period or to real time (medians over the runs): applied loop
-latency p99 <= 2 periods, in the median second and in the worst one; commands answered
+The peer, run interleaved with each real-time run: a bare rclpy loop of two processes (an
+IMU message out every millisecond, echoed back), its round trip p99 per second.
+
+Targets, as ratios to the peer, the 1 ms period or real time (medians over the runs): the
+round trip p99 (median second) <= 1.5x the bare loop's; applied loop latency p99 <= 2
+periods, in the median second and in the worst one; commands answered
 >= 0.99x the IMU rate; real-time factor within 1 +/- 0.001; no skipped period, no stale or
 unmatched command; lockstep: no timeout; every process exits 0. Exits 1 when a target is
 missed (printed).
@@ -26,6 +30,7 @@ Run: python bench/bench_hil.py [--duration 20] [--runs 3] [--lockstep-s 20]
 """
 
 import argparse
+import math
 import os
 from pathlib import Path
 import signal
@@ -56,6 +61,71 @@ from targets import Targets  # noqa: E402, I100, I201
 
 SPEED, GAIN = 25.0, 10.0
 PERIOD_MS, IMU_RATE_HZ = 1.0, 1000.0
+
+#: The bare peer of the loop: this process publishes an IMU message every millisecond on
+#: ``ping`` (rclpy, steady timer, EventsExecutor), ECHO answers each with its bytes on
+#: ``pong``; the round trip of each (receipt minus stamp), p99 per second, median over the
+#: seconds: what the platform's loop costs without the simulation and the damper.
+ECHO = """
+import signal, sys, rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from sensor_msgs.msg import Imu
+ns = sys.argv[1]
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+stop = Future()
+signal.signal(signal.SIGINT, lambda *a: stop.done() or stop.set_result(1))
+node = rclpy.create_node('bare_echo', namespace=ns)
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+pong = node.create_publisher(Imu, 'pong', qos)
+node.create_subscription(Imu, 'ping', pong.publish, qos, raw=True)
+ex = EventsExecutor()
+ex.add_node(node)
+while not stop.done():
+    ex.spin_until_future_complete(stop, timeout_sec=0.5)
+"""
+PING = """
+import statistics, struct, sys, time, rclpy
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+ns, duration = sys.argv[1], float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('bare_ping', namespace=ns)
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+ping = node.create_publisher(Imu, 'ping', qos)
+trips = []
+def on_pong(data):
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    now = time.time_ns()
+    trips.append((now, now - (sec * 1_000_000_000 + nanosec)))
+node.create_subscription(Imu, 'pong', on_pong, qos, raw=True)
+message = Imu()
+def tick():
+    now = time.time_ns()
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(now, 1_000_000_000)
+    ping.publish(message)
+node.create_timer(0.001, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+ex = EventsExecutor()
+ex.add_node(node)
+end = time.monotonic() + 60.0
+while time.monotonic() < end and len(trips) < 1000:      # discovery, warm-up
+    ex.spin_once(timeout_sec=0.1)
+trips.clear()
+end = time.monotonic() + duration
+while time.monotonic() < end:
+    ex.spin_once(timeout_sec=0.1)
+if trips:
+    t = np.array([a for a, _ in trips]) // 1_000_000_000
+    d = np.array([b for _, b in trips]) * 1e-6
+    p99 = [float(np.percentile(d[t == s], 99)) for s in np.unique(t)[1:-1] if (t == s).sum() > 10]
+    print(f'ROUND_TRIP {statistics.median(p99) if p99 else float("nan")} {len(trips) / duration}',
+          flush=True)
+"""
 PLANT = ('actuator.enabled:=true', 'sensors.imu.enabled:=true', 'publish_rate_hz:=1000.0',
          'sensors.imu.rate_hz:=1000.0', f'velocity.constant_m_s:={SPEED}')
 
@@ -194,6 +264,22 @@ def realtime_run(duration, work):
     return out
 
 
+def bare_loop_run(duration, work):
+    """The bare peer of the loop (ECHO and PING): round-trip p99 ms (median s), answers/s."""
+    ns = f'/bhilpeer{os.getpid()}{time.monotonic_ns() % 10_000_000}'
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    echo = subprocess.Popen([sys.executable, '-c', ECHO, ns], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = subprocess.run([sys.executable, '-c', PING, ns, str(duration)], env=env,
+                             capture_output=True, timeout=duration + 120).stdout.decode()
+    finally:
+        stop(echo)
+    line = [ln for ln in out.splitlines() if ln.startswith('ROUND_TRIP ')]
+    p99, rate = (float(x) for x in line[0].split()[1:]) if line else (math.nan, math.nan)
+    return {'round_p99_typ_ms': p99, 'answered_hz': rate}
+
+
 def lockstep_run(sim_s, work):
     """One lockstep closed-loop run over DDS: simulated s per wall s after start-up."""
     w, plant, damper, log = launch_pair('ls', work, (
@@ -279,7 +365,10 @@ def main():
 
 
 def report_realtime(args, work, targets):
-    rt = [realtime_run(args.duration, work) for _ in range(args.runs)]
+    rt, bare = [], []
+    for _ in range(args.runs):                        # interleaved: both see the same load
+        rt.append(realtime_run(args.duration, work))
+        bare.append(bare_loop_run(args.duration, work))
     print(f'\nreal time at 1 kHz (IMU at 1 kHz answered by the damper), '
           f'{args.duration:g} s measured per run')
     print(f'{"figure":36s} {"target":>16s} {"min/median":>16s}')
@@ -287,12 +376,18 @@ def report_realtime(args, work, targets):
         print(f'{label:36s} {target:>16s} '
               f'{cell([r.get(key, float("nan")) for r in rt], fmt):>16s}')
     print(f'(exit status of the damper: {sorted({r["exit_damper"] for r in rt})})')
+    print(f'bare rclpy loop (ping -> echo -> pong, 1 kHz): round trip p99 (median s) '
+          f'{cell([r["round_p99_typ_ms"] for r in bare], "{:.3f}")} ms, answered '
+          f'{cell([r["answered_hz"] for r in bare], "{:.0f}")} per s')
 
     def med(key):
         return _median([r.get(key, float('nan')) for r in rt])
     for key, what in (('applied_p99_typ_ms', 'median second'), ('applied_p99_ms', 'worst second')):
         targets.check(f'real time: applied loop latency p99, {what} / period', med(key)
                       / PERIOD_MS, '<=', 2.0, 'the 1 ms period')
+    peer = _median([r['round_p99_typ_ms'] for r in bare])
+    targets.check("real time: round trip p99, median second / bare peer's", med(
+        'round_p99_typ_ms') / peer, '<=', 1.5, 'the bare rclpy ping-echo loop')
     targets.check('real time: commands answered / IMU rate', med('answered_hz') / IMU_RATE_HZ,
                   '>=', 0.99, 'the IMU rate')
     targets.within('real time: real-time factor over the run', med('rtf_run'), 0.999, 1.001,
