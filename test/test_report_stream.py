@@ -120,3 +120,23 @@ def test_summarize_file_equals_summarize_of_the_series(tmp_path):
         _same(want, got)
         verdicts.append(got['verdict'])
     assert verdicts[-2] == 'diverged' and 'commands' in run_report.summarize_file(files[3])
+
+
+def test_report_windows_fed_in_chunks_are_those_of_the_whole_run():
+    from shimmy_ros.core.analysis.run_stream import RunReduction
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 9000))        # uneven, with a gap
+    t[5000:] += 1.7
+    psi, v = np.sin(40 * t), 10.0 + t
+    want = []
+    for end in np.searchsorted(t, np.arange(t[0] + 1.0, t[-1] + 1e-9, 1.0), 'right').tolist():
+        lo = int(np.searchsorted(t, t[end - 1] - 2.0, 'left'))
+        want.append((t[lo:end], psi[lo:end], v[lo:end]))
+    got = []
+    r = RunReduction(None, 0.01, 0.02, 0.5, on_window=lambda *w: got.append(w))
+    for lo, hi in _chunks(t.size, rng):
+        r.states(t[lo:hi], psi[lo:hi], v[lo:hi])
+    r.finish()
+    assert len(got) == len(want) > 8
+    for a, b in zip(got, want):
+        assert all(np.array_equal(x, y) for x, y in zip(a, b))

@@ -179,10 +179,18 @@ class RunReduction:
     reached from another one or held from the start). Feed :meth:`states` with the run's
     time (from its first state), psi and speed; the lateral force, the actuator's commanded
     and applied moments with their own methods.
+
+    ``on_window(t, psi, v)``, if given, is called with the samples of each report window as
+    a whole run's arrays give them: a window ends at the last sample at or before each
+    ``every_s`` from the first sample (as ``np.arange(t[0] + every_s, t[-1] + 1e-9,
+    every_s)`` with ``np.searchsorted(..., 'right')``) and reaches back ``tail_s`` from it
+    (``searchsorted(t, t_end - tail_s, 'left')``); call :meth:`finish` after the last chunk
+    for the windows that end with the run.
     """
 
     def __init__(self, final_speed_m_s: Optional[float], tolerance: float,
-                 linear_limit_rad: float, skip_s: float, tail_s: float = 2.0):
+                 linear_limit_rad: float, skip_s: float, tail_s: float = 2.0,
+                 on_window=None, every_s: float = 1.0):
         self.fraction = tolerance
         ref = None if final_speed_m_s is None else float(final_speed_m_s)
         self.stretch = _Stretch(ref, tolerance, linear_limit_rad, skip_s)
@@ -198,6 +206,10 @@ class RunReduction:
         self.env_last = 0.0
         self.tail_s = tail_s
         self.tail = collections.deque()
+        self.on_window, self.every_s = on_window, every_s
+        self._t0: Optional[float] = None
+        self._delta = every_s
+        self._next = 0                   # the next window boundary: _t0 + _next _delta
         self.force_peak, self.force_count = 0.0, 0
         self._force_ahead = np.zeros(0)
         self.commands, self.command_peak, self.command_sq = 0, 0.0, 0.0
@@ -222,6 +234,11 @@ class RunReduction:
         if ye.size:
             self.env_last = float(ye[-1])
         self.tail.append((t, psi, v))
+        if self.on_window is not None:
+            if self._t0 is None:            # as np.arange fills: first + i (second - first)
+                first = float(t[0]) + self.every_s
+                self._t0, self._delta = first, (first + self.every_s) - first
+            self._windows(self.t_end, closed=False)
         while len(self.tail) > 1 and float(self.tail[0][0][-1]) < self.t_end - self.tail_s:
             self.tail.popleft()
         self.force(np.zeros(0))
@@ -270,6 +287,25 @@ class RunReduction:
         if k < self.env_count - 2 and self.env_last > 2.0 * value:
             return value, speed
         return None
+
+    def _windows(self, upto: float, closed: bool) -> None:
+        """Call on_window for every boundary before ``upto`` (at or before, when closed)."""
+        tt = pp = vv = None
+        while True:
+            boundary = self._t0 + self._next * self._delta
+            if not (boundary < upto or (closed and boundary < upto + 1e-9)):
+                return
+            if tt is None:
+                tt, pp, vv = self.last()
+            end = int(np.searchsorted(tt, boundary, 'right'))
+            lo = int(np.searchsorted(tt, tt[end - 1] - self.tail_s, 'left'))
+            self.on_window(tt[lo:end], pp[lo:end], vv[lo:end])
+            self._next += 1
+
+    def finish(self) -> None:
+        """The report windows that end with the run (see the class docstring)."""
+        if self.on_window is not None and self._t0 is not None:
+            self._windows(self.t_end, closed=True)
 
     def last(self):
         """The tail (time, psi, speed) that covers the last ``tail_s``."""
