@@ -224,6 +224,40 @@ class Window:
     growth_rate_per_s: float
 
 
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """What the verdict of one report window needs of its samples (see :func:`measured`)."""
+
+    time_s: float                 #: the window's last sample
+    speed_m_s: float              #: the speed there
+    amplitude_rad: float          #: peak |psi| over the window's last second
+    oscillation: Optional[oscillation.Oscillation]    #: :func:`measure` of the window
+
+
+def measured(tw: np.ndarray, pw: np.ndarray, vw: np.ndarray) -> Measurement:
+    """The :class:`Measurement` of a report window's samples (time, psi, speed)."""
+    last = tw >= tw[-1] - 1.0
+    return Measurement(float(tw[-1]), float(vw[-1]), float(np.max(np.abs(pw[last]))),
+                       measure(tw, pw, vw))
+
+
+def judge_windows(measurements: List[Measurement], linear: LinearAnalysis, forced: bool,
+                  command_time_s: Optional[np.ndarray] = None,
+                  command_timeout_s: float = math.inf) -> List[Window]:
+    """The verdicts of measured report windows (see :func:`run_verdicts`)."""
+    out = []
+    for m in measurements:
+        in_effect = linear
+        if linear.closed and command_time_s is not None:
+            k = int(np.searchsorted(command_time_s, m.time_s, 'right'))
+            if k == 0 or m.time_s - float(command_time_s[k - 1]) > command_timeout_s:
+                in_effect = linear.open
+        sigma = in_effect.growth_rate_per_s(m.speed_m_s)
+        out.append(Window(m.time_s, m.speed_m_s,
+                          judge(sigma, m.amplitude_rad, m.oscillation, forced), sigma))
+    return out
+
+
 def run_verdicts(time_s: np.ndarray, psi_rad: np.ndarray, speed_m_s: np.ndarray,
                  linear: LinearAnalysis, forced: bool, every_s: float = 1.0,
                  command_time_s: Optional[np.ndarray] = None,
@@ -237,23 +271,14 @@ def run_verdicts(time_s: np.ndarray, psi_rad: np.ndarray, speed_m_s: np.ndarray,
     t = np.asarray(time_s, dtype=float)
     psi = np.asarray(psi_rad, dtype=float)
     v = np.asarray(speed_m_s, dtype=float)
-    out: List[Window] = []
     if t.size < 2:
-        return out
+        return []
     ends = np.searchsorted(t, np.arange(t[0] + every_s, t[-1] + 1e-9, every_s), 'right')
+    measurements = []
     for end in ends.tolist():
         lo = int(np.searchsorted(t, t[end - 1] - WINDOW_S, 'left'))
-        tw, pw, vw = t[lo:end], psi[lo:end], v[lo:end]
-        last = tw >= tw[-1] - 1.0
-        in_effect = linear
-        if linear.closed and command_time_s is not None:
-            k = int(np.searchsorted(command_time_s, tw[-1], 'right'))
-            if k == 0 or tw[-1] - float(command_time_s[k - 1]) > command_timeout_s:
-                in_effect = linear.open
-        sigma = in_effect.growth_rate_per_s(float(vw[-1]))
-        verdict = judge(sigma, float(np.max(np.abs(pw[last]))), measure(tw, pw, vw), forced)
-        out.append(Window(float(tw[-1]), float(vw[-1]), verdict, sigma))
-    return out
+        measurements.append(measured(t[lo:end], psi[lo:end], v[lo:end]))
+    return judge_windows(measurements, linear, forced, command_time_s, command_timeout_s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -285,12 +310,25 @@ def onset(time_s: np.ndarray, psi_rad: np.ndarray, speed_m_s: np.ndarray,
         return None
     y = np.abs(psi)
     idx, _ = find_peaks(y)
-    idx = idx[y[idx] > 0.0]
-    if idx.size < 8:
+    return onset_from_envelope(t[idx], y[idx], t, v, linear)
+
+
+def onset_from_envelope(peak_time_s: np.ndarray, peak_rad: np.ndarray, time_s: np.ndarray,
+                        speed_m_s: np.ndarray, linear: LinearAnalysis) -> Optional[Onset]:
+    """:func:`onset` from the peaks of |psi| (times, values) and the run's speed history.
+
+    The speed history may be coarser than the states (a streamed report keeps it every
+    10 ms): it carries the integral of sigma and the crossing.
+    """
+    t = np.asarray(time_s, dtype=float)
+    v = np.asarray(speed_m_s, dtype=float)
+    keep = np.asarray(peak_rad) > 0.0
+    te, y_peaks = np.asarray(peak_time_s)[keep], np.asarray(peak_rad)[keep]
+    if y_peaks.size < 8 or t.size < 2:
         return None
-    te, log_env = t[idx], np.log(y[idx])
-    large = np.flatnonzero(y[idx] > ONSET_LIMIT_RAD)
-    end = int(large[0]) if large.size else idx.size
+    log_env = np.log(y_peaks)
+    large = np.flatnonzero(y_peaks > ONSET_LIMIT_RAD)
+    end = int(large[0]) if large.size else y_peaks.size
     if end < 4:
         return None
     below = np.flatnonzero(log_env[:end] < log_env[end - 1] - math.log(ONSET_RISE))
