@@ -21,10 +21,13 @@ import time
 import numpy as np
 
 from shimmy_ros import __version__
+from shimmy_ros.core import plants
 from shimmy_ros.core.analysis import closed_loop, limit_cycles, paper, stability
+from shimmy_ros.core.analysis.continuation import friction
 from shimmy_ros.core.errors import ConvergenceError, ShimmyError
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, field_info, field_names, load_parameters)
+from shimmy_ros.tools import chart_report
 from shimmy_ros.tools.common import number, numbers, Parser, run_tool, say
 
 EPILOG = """examples:
@@ -35,6 +38,8 @@ EPILOG = """examples:
   shimmy_stability --set tire_law=paper_cubic       # the paper's cubic tire law
   shimmy_stability --set torsional_freeplay_rad=0.0087 --table-speeds 5:30:5
   shimmy_stability --damper-gain 2 --loop-delay 0.0025   # with the shimmy damper in the loop
+  shimmy_stability --chart torsional_damping_nm_s_per_rad:1:40   # (V, C_psi) chart, PNG
+  shimmy_stability --model thota2009 --chart vertical_force_n:5000:100000
 parameter names (SI units): """
 #: The loop delay of gear_sim and shimmy_damper with their default parameters, s.
 PAIR_DELAY_S = closed_loop.pipeline_delay_s(1.0 / 200.0)
@@ -103,6 +108,18 @@ def build_parser() -> argparse.ArgumentParser:
                         'and findings 4-6 as curves over a range')
     parser.add_argument('--figures', type=Path, metavar='DIR',
                         help='write PNG figures (paper Figs 2-4, stability boundary) to DIR')
+    parser.add_argument('--chart', type=chart_report.parse_chart, metavar='NAME:MIN:MAX',
+                        help='two-parameter chart instead: Hopf curves in (V, NAME), their '
+                        'codimension-two points and the regions; writes a PNG')
+    parser.add_argument('--model', choices=plants.names(), default=None,
+                        help='the plant of --chart when the gear file names none (default '
+                        f'{plants.DEFAULT_PLANT}; the other analyses read {plants.DEFAULT_PLANT})')
+    parser.add_argument('--chart-speeds', type=chart_report.parse_speed_range, default=None,
+                        metavar='MIN:MAX', help='speed range of --chart, m/s (default 0.5 to '
+                        '--max-speed)')
+    parser.add_argument('--chart-file', type=Path, default=None, metavar='PNG',
+                        help='where --chart writes its figure (default '
+                        'chart_<model>_<NAME>.png)')
     parser.add_argument('--version', action='version', version=f'shimmy_ros {__version__}')
     return parser
 
@@ -208,6 +225,8 @@ def print_report(result: dict, out=None) -> None:
     print(f'parameters: {result["parameter_file"]}', file=out)
     if result['overrides']:
         print(f'overrides:  {", ".join(result["overrides"])}', file=out)
+    if result.get('friction_note'):
+        print(f'NOTE: {result["friction_note"]}', file=out)
     print('critical velocity (least stable eigenvalue crossing zero):', file=out)
     for key, label in LABELS.items():
         print(f'  {label:30s} {_describe(result["critical_velocity"][key])}', file=out)
@@ -274,6 +293,16 @@ def main(argv=None) -> int:
 
 
 def _main(args) -> int:
+    if args.chart is not None:
+        try:
+            return chart_report.run(args)
+        except (ShimmyError, ValueError) as exc:
+            say('shimmy_stability', 'error', exc)
+            return 2
+    if args.model is not None and args.model != plants.DEFAULT_PLANT:
+        say('shimmy_stability', 'error', f'--model {args.model} needs --chart (the other '
+            f'analyses are of the {plants.DEFAULT_PLANT} gear)')
+        return 2
     try:
         path = args.params if args.params is not None else default_parameter_file()
         params = apply_overrides(load_parameters(path), args.overrides)
@@ -281,6 +310,9 @@ def _main(args) -> int:
         result = {'package_version': __version__, 'parameter_file': str(path),
                   'overrides': list(args.overrides)}
         result.update(analyse(params, args.speeds, args.max_speed))
+        note = friction.smoothing_note(plants.get(plants.DEFAULT_PLANT), params.to_dict())
+        if note:
+            result['friction_note'] = note
         loop = None
         if args.damper_gain is not None:
             loop = closed_loop.DamperLoop(args.damper_gain, args.loop_delay, args.pade_order)

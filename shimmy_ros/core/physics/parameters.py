@@ -329,6 +329,11 @@ def from_recorded(values: Mapping[str, Any], source: str = 'recording') -> GearP
     return from_mapping(values, source)
 
 
+#: The optional key of a gear file naming its plant (shimmy_ros.core.plants), and the name
+#: of the plant these parameters belong to: a file may say ``model: dsj2023``.
+MODEL_KEY = 'model'
+MODEL_NAME = 'dsj2023'
+
 #: Largest gear parameter file accepted, bytes.
 MAX_PARAMETER_FILE_BYTES = 1024 * 1024
 
@@ -355,7 +360,8 @@ def load_parameters(path: Optional[Path] = None) -> GearParameters:
     """Load a gear parameter YAML file; ``None`` loads the shipped default set.
 
     The file must be a regular UTF-8 file (a byte-order mark is accepted) of at most
-    MAX_PARAMETER_FILE_BYTES, a flat mapping of names to numbers, booleans or short names.
+    MAX_PARAMETER_FILE_BYTES, a flat mapping of names to numbers, booleans or short names;
+    an optional ``model:`` key must name this model (:data:`MODEL_NAME`).
     Anything else raises ParameterError with one line naming the file and the key.
     """
     from shimmy_ros.core.formats.text import read_text
@@ -368,8 +374,12 @@ def load_parameters(path: Optional[Path] = None) -> GearParameters:
     except (ValueError, RecursionError, OverflowError, MemoryError) as exc:
         raise ParameterError(f'{path}: not a parameter file ({type(exc).__name__}: '
                              f'{capped(exc, 120)})') from None
-    return from_mapping(_plain_values(data if data is not None else {}, str(path)),
-                        source=str(path))
+    values = dict(_plain_values(data if data is not None else {}, str(path)))
+    model = values.pop(MODEL_KEY, MODEL_NAME)
+    if model != MODEL_NAME:
+        raise ParameterError(f'{path}: model {brief(model)} is not the 5-DOF {MODEL_NAME} gear '
+                             f'this reads (shimmy_stability --chart reads every model)')
+    return from_mapping(values, source=str(path))
 
 
 def shipped_file(name: str) -> Path:

@@ -1,0 +1,139 @@
+"""The (V, p) stability chart: regions, the Hopf curves bounding them, codim-2 points.
+
+Regions of straight rolling by unstable mode family, the Hopf curves that bound them and the
+codimension-two points on those curves. The regions are the eigenvalues of the linearisation on
+a grid (stable; otherwise the families of the unstable complex modes, by
+:meth:`Plant.mode_weights`, joined with '+'; 'divergence' for an unstable real eigenvalue). The
+curves are exact (continued, see :mod:`.hopf`); the grid only colours between them.
+"""
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+
+from shimmy_ros.core.analysis.continuation import hopf
+from shimmy_ros.core.plants.base import Plant
+
+
+@dataclasses.dataclass
+class Chart:
+    """A computed chart: curves, region grid and labels."""
+
+    plant: str
+    parameter: str
+    unit: str
+    speed_range: Tuple[float, float]
+    parameter_range: Tuple[float, float]
+    curves: List[hopf.HopfCurve]
+    speeds: np.ndarray
+    values: np.ndarray
+    region: np.ndarray                 #: index into ``labels`` per (parameter, speed)
+    labels: List[str]
+
+    def codim2(self):
+        """All codimension-two points of all curves."""
+        return [c for curve in self.curves for c in curve.codim2]
+
+    def table(self, every: int = 1) -> List[Dict[str, Any]]:
+        """Rows (curve, speed, parameter, frequency, l_1, kind, mode) of the curves."""
+        rows = []
+        for i, curve in enumerate(self.curves):
+            for point in curve.points[::every]:
+                rows.append(dict(point.to_dict(), curve=i))
+        return rows
+
+    def to_dict(self) -> Dict[str, Any]:
+        """JSON-ready."""
+        return {'plant': self.plant, 'parameter': self.parameter, 'unit': self.unit,
+                'speed_range_m_s': list(self.speed_range),
+                'parameter_range': list(self.parameter_range),
+                'curves': [c.to_dict() for c in self.curves],
+                'codim2': [c.to_dict() for c in self.codim2()],
+                'regions': sorted({self.labels[i] for i in self.region.ravel()})}
+
+
+def region_grid(system: hopf.HopfSystem, speeds: np.ndarray, values: np.ndarray):
+    """(region index array (len(values), len(speeds)), labels) from the eigenvalues."""
+    labels = ['stable']
+    index = {'stable': 0}
+    region = np.zeros((values.size, speeds.size), dtype=int)
+    for i, p in enumerate(values):
+        for j, v in enumerate(speeds):
+            vals, vecs = np.linalg.eig(system.matrix(float(v), float(p)))
+            fams = set()
+            for k in np.flatnonzero(vals.real > 0.0):
+                if abs(vals[k].imag) <= hopf.OMEGA_MIN_RAD_S:
+                    fams.add('divergence')
+                elif vals[k].imag > 0.0:
+                    fams.add(system.mode_of(vecs[:, k]))
+            name = '+'.join(sorted(fams)) if fams else 'stable'
+            if name not in index:
+                index[name] = len(labels)
+                labels.append(name)
+            region[i, j] = index[name]
+    return region, labels
+
+
+def compute(plant: Plant, values: Mapping[str, Any], parameter: str,
+            parameter_range: Tuple[float, float], speed_range: Tuple[float, float],
+            grid: Tuple[int, int] = (60, 40), seed_count: int = 3,
+            max_points: int = 400, ds_max: float = hopf.DS_MAX) -> Chart:
+    """Curves and regions of the chart over the box."""
+    curves = hopf.hopf_curves(plant, values, parameter, parameter_range, speed_range,
+                              seed_count=seed_count, max_points=max_points, ds_max=ds_max)
+    system = hopf.HopfSystem(plant, values, parameter)
+    speeds = np.linspace(speed_range[0], speed_range[1], grid[0])
+    pvals = np.linspace(parameter_range[0], parameter_range[1], grid[1])
+    region, labels = region_grid(system, speeds, pvals)
+    unit = plant.parameters()[parameter].unit
+    return Chart(plant.name, parameter, unit, tuple(speed_range), tuple(parameter_range),
+                 curves, speeds, pvals, region, labels)
+
+
+_COLOURS = {'stable': '#ffffff', 'torsional': '#f4b6b6', 'lateral': '#b6c8f4',
+            'lateral+torsional': '#d6b6f4', 'vertical': '#c8f4b6', 'divergence': '#dddddd'}
+
+
+def figure(chart: Chart, path: Path, title: Optional[str] = None) -> Path:
+    """Write the chart as a PNG.
+
+    Regions, Hopf curves (solid: supercritical, dashed: subcritical) and labelled
+    codimension-two points.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    fig, ax = plt.subplots(figsize=(8.0, 5.5))
+    colours = [_COLOURS.get(label, '#f4e6b6') for label in chart.labels]
+    ax.pcolormesh(chart.speeds, chart.values, chart.region, cmap=ListedColormap(colours),
+                  vmin=-0.5, vmax=len(colours) - 0.5, shading='nearest')
+    for curve in chart.curves:
+        v, p, _, l1 = curve.arrays()
+        for sub, style in ((l1 < 0.0, '-'), (l1 >= 0.0, '--')):
+            vv = np.where(sub, v, np.nan)
+            ax.plot(vv, np.where(sub, p, np.nan), 'k' + style, lw=1.4)
+    for point in chart.codim2():
+        ax.plot(point.speed_m_s, point.parameter, 'ko', ms=6, mfc='yellow')
+        ax.annotate(point.label(), (point.speed_m_s, point.parameter),
+                    textcoords='offset points', xytext=(6, 6), fontsize=10, weight='bold')
+    handles = [Patch(facecolor=colours[i], edgecolor='k', label=label)
+               for i, label in enumerate(chart.labels)]
+    handles += [plt.Line2D([], [], color='k', label='Hopf, supercritical'),
+                plt.Line2D([], [], color='k', ls='--', label='Hopf, subcritical')]
+    ax.legend(handles=handles, loc='best', fontsize=8, framealpha=0.9)
+    ax.set_xlim(*chart.speed_range)
+    ax.set_ylim(*chart.parameter_range)
+    ax.set_xlabel('forward speed V, m/s')
+    ax.set_ylabel(f'{chart.parameter}, {chart.unit}')
+    ax.set_title(title or f'{chart.plant}: stability of straight rolling in (V, '
+                          f'{chart.parameter}); GH Bautin, HH Hopf-Hopf, ZH zero-Hopf')
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,111 @@
+"""Continuation generic over plants: Hopf curves, Lyapunov coefficients, codim-2 points."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shimmy_ros.core import plants
+from shimmy_ros.core.analysis import limit_cycles, stability
+from shimmy_ros.core.analysis.continuation import hopf
+from shimmy_ros.core.physics import parameters as gear
+from shimmy_ros.core.plants import towed_wheel
+
+
+@pytest.fixture(scope='module')
+def wheel_curves():
+    plant = plants.get('towed_wheel')
+    values = plant.defaults()
+    return values, hopf.hopf_curves(plant, values, 'torsional_stiffness_nm_per_rad',
+                                    (2e3, 3e4), (0.5, 300.0), seed_count=2)
+
+
+def test_towed_wheel_hopf_curve_is_the_closed_form_routh_hurwitz_boundary(wheel_curves):
+    values, curves = wheel_curves
+    assert len(curves) == 2                      # the low- and the high-speed boundary
+    for curve in curves:
+        assert len(curve.points) > 50
+        for p in curve.points:
+            k = towed_wheel.boundary_stiffness(values, p.speed_m_s)
+            assert p.parameter == pytest.approx(k, rel=1e-6)
+            omega = towed_wheel.hopf_frequency_rad_s(dict(
+                values, torsional_stiffness_nm_per_rad=p.parameter), p.speed_m_s)
+            assert p.omega_rad_s == pytest.approx(omega, rel=1e-6)
+
+
+def test_towed_wheel_hopf_speeds_at_fixed_stiffness_are_the_quadratic_roots():
+    plant = plants.get('towed_wheel')
+    values = plant.defaults()
+    system = hopf.HopfSystem(plant, values, 'torsional_stiffness_nm_per_rad')
+    found = sorted(u[0] * hopf.SPEED_SCALE_M_S for u in
+                   hopf.seeds(system, values['torsional_stiffness_nm_per_rad'], (0.5, 400.0)))
+    expected = towed_wheel.hopf_speeds(values)
+    assert len(expected) == 2 and found == pytest.approx(expected, rel=1e-9)
+
+
+def test_dsj2023_hopf_point_agrees_with_the_eigenvalue_search():
+    plant = plants.get('dsj2023')
+    values = plant.defaults()
+    system = hopf.HopfSystem(plant, values, 'torsional_damping_nm_s_per_rad')
+    u = hopf.seeds(system, values['torsional_damping_nm_s_per_rad'], (1.0, 60.0))[0]
+    point = system.describe(u)
+    vc = stability.critical_velocity(gear.load_parameters(), xtol_m_s=1e-10)
+    assert point.speed_m_s == pytest.approx(vc.speed_m_s, rel=1e-8)
+    assert point.frequency_hz == pytest.approx(vc.frequency_hz, rel=1e-8)
+
+
+def test_first_lyapunov_coefficient_agrees_with_the_limit_cycle_branch_estimate():
+    """Kuznetsov's formula by finite differences against limit_cycles' Hopf estimate.
+
+    limit_cycles fits v - v_c = k A^2 to two shot cycles: independent methods.
+    """
+    params = gear.load_parameters().replace(tire_law='paper_cubic')
+    ref = limit_cycles.hopf_start(params)[0]
+    plant = plants.get('dsj2023')
+    system = hopf.HopfSystem(plant, params.to_dict(), 'torsional_damping_nm_s_per_rad')
+    u = hopf.seeds(system, params.torsional_damping_nm_s_per_rad, (1.0, 60.0))[0]
+    point = system.describe(u)
+    assert point.lyapunov == pytest.approx(ref.lyapunov_coefficient, rel=2e-3)
+    assert point.kind == ref.kind == 'supercritical'
+
+
+def test_bautin_point_where_dry_friction_makes_the_hopf_subcritical():
+    """On the dsj2023 (V, M_f) Hopf curve the Lyapunov coefficient changes sign.
+
+    A GH point, located on the curve, where l_1 is zero and the neighbours have opposite signs.
+    """
+    plant = plants.get('dsj2023')
+    values = plant.defaults()
+    curves = hopf.hopf_curves(plant, values, 'torsional_friction_moment_nm', (0.0, 1e-3),
+                              (5.0, 40.0), seed_count=1, max_points=60, ds_max=0.02)
+    gh = [c for curve in curves for c in curve.codim2 if c.kind == 'GH']
+    assert len(gh) == 1
+    point = gh[0]
+    assert 0.0 < point.parameter < 1e-3
+    v0 = stability.critical_velocity(gear.load_parameters()).speed_m_s
+    assert abs(point.speed_m_s - v0) < 0.5          # M_f tiny: near the frictionless onset
+    assert abs(point.detail['lyapunov_coefficient']) < 1e-4
+    lyap = [p.lyapunov for p in curves[0].points]
+    assert min(lyap) < -0.1 and max(lyap) > 0.1
+
+
+def test_hopf_hopf_points_on_the_thota_chart_have_two_critical_modes():
+    plant = plants.get('thota2009')
+    values = plant.defaults()
+    curves = hopf.hopf_curves(plant, values, 'vertical_force_n', (1.2e5, 1.7e5), (3.0, 15.0),
+                              seed_count=1, max_points=300)
+    hh = [c for curve in curves for c in curve.codim2 if c.kind == 'HH']
+    assert hh
+    system = hopf.HopfSystem(plant, values, 'vertical_force_n')
+    for point in hh:
+        vals = np.linalg.eigvals(system.matrix(point.speed_m_s, point.parameter))
+        near_axis = vals[(np.abs(vals.real) < 1e-6) & (vals.imag > 0)]
+        assert len(near_axis) == 2
+        assert sorted(near_axis.imag / (2 * math.pi)) == pytest.approx(sorted(
+            [point.omega_rad_s / (2 * math.pi), point.detail['second_frequency_hz']]))
+
+
+def test_an_unknown_or_non_numeric_parameter_is_refused():
+    plant = plants.get('dsj2023')
+    with pytest.raises(ValueError, match='tire_law'):
+        hopf.HopfSystem(plant, plant.defaults(), 'tire_law')
