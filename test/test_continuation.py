@@ -7,7 +7,7 @@ import pytest
 
 from shimmy_ros.core import plants
 from shimmy_ros.core.analysis import limit_cycles, stability
-from shimmy_ros.core.analysis.continuation import hopf
+from shimmy_ros.core.analysis.continuation import friction, hopf
 from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.plants import towed_wheel
 
@@ -109,3 +109,27 @@ def test_an_unknown_or_non_numeric_parameter_is_refused():
     plant = plants.get('dsj2023')
     with pytest.raises(ValueError, match='tire_law'):
         hopf.HopfSystem(plant, plant.defaults(), 'tire_law')
+
+
+def test_dry_friction_hopf_speed_is_a_smoothing_artefact_while_the_fold_is_not():
+    """Issue 22, item 3 (M_f = 1 N m on the shipped gear).
+
+    As the smoothing width w of M_f tanh(psi_dot / w) goes to 0 the linear critical speed
+    recedes (23.7 / 35.7 / 81.9 m/s / none below 100 m/s for w = 0.3 / 0.1 / 0.03 / 0.01
+    rad/s, the issue's measurement) while the fold of cycles stays at 17.749 m/s (the issue's
+    figure, which AUTO-07p reproduced to 3e-7).
+    """
+    params = gear.load_parameters().replace(torsional_friction_moment_nm=1.0)
+    hopf_speeds = [stability.critical_velocity(
+        params.replace(torsional_friction_smoothing_rad_s=w), (0.5, 100.0)).speed_m_s
+        for w in (0.3, 0.1, 0.03, 0.01)]
+    assert hopf_speeds[:3] == pytest.approx([23.7, 35.7, 81.9], abs=0.05)
+    assert hopf_speeds[3] is None
+    rows = friction.fold_against_smoothing(params, (0.1, 0.03))
+    folds = [r.fold_speed_m_s for r in rows]
+    assert folds == pytest.approx([17.749, 17.749], abs=2e-3)
+    assert abs(folds[0] - folds[1]) < 1e-4 * folds[0]
+    note = friction.smoothing_note(plants.get('dsj2023'), params.to_dict())
+    assert 'torsional_friction_smoothing_rad_s = 0.1' in note and 'fold' in note
+    assert friction.smoothing_note(plants.get('dsj2023'), plants.get('dsj2023').defaults()) \
+        is None
