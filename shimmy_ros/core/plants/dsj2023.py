@@ -95,12 +95,17 @@ class Dsj2023(Plant):
         return model.pack(gear.from_mapping(values, 'dsj2023 parameters'))
 
     def pack_checked(self, values: Mapping[str, Any]) -> np.ndarray:
-        """As :meth:`pack` (GearParameters validates as it is built)."""
-        return self.pack(values)
+        """:func:`model.pack` of a complete set (GearParameters checks every value as it is built.
+
+        a continuation step outside a valid range raises ParameterError).
+        """
+        return model.pack(gear.GearParameters(**values))
 
     def with_value(self, values, name, value):
-        """The GearParameters check of the changed value (and of the set)."""
-        return self.with_values(values, **{name: value})
+        """A copy with one number changed (checked when packed)."""
+        out = dict(values)
+        out[name] = float(value)
+        return out
 
     def rhs(self, x, v, c):
         """:func:`model.rhs` on a flat runway (q = q_dot = 0), no external moment."""

@@ -33,8 +33,17 @@ class Chart:
     labels: List[str]
 
     def codim2(self):
-        """All codimension-two points of all curves."""
-        return [c for curve in self.curves for c in curve.codim2]
+        """The codimension-two points of all curves, each once.
+
+        A Hopf-Hopf point lies on two Hopf curves (one per mode) and is found on both.
+        """
+        out = []
+        for point in (c for curve in self.curves for c in curve.codim2):
+            if not any(point.kind == o.kind and abs(point.speed_m_s - o.speed_m_s) <= 1e-6 * (
+                    1.0 + abs(o.speed_m_s)) and abs(point.parameter - o.parameter) <= 1e-6 * (
+                    1.0 + abs(o.parameter)) for o in out):
+                out.append(point)
+        return out
 
     def table(self, every: int = 1) -> List[Dict[str, Any]]:
         """Rows (curve, speed, parameter, frequency, l_1, kind, mode) of the curves."""

@@ -32,6 +32,7 @@ SPEED_SCALE_M_S = 10.0
 SMALL_WEIGHT = 1e-2
 NEWTON_TOL = 1e-11
 NEWTON_MAX_ITER = 8
+CHORD_MAX_ITER = 12
 #: Default largest arclength step (scaled units).
 DS_MAX = 0.05
 DS_MIN = 1e-7
@@ -126,6 +127,15 @@ class HopfSystem:
         return (u[0] * SPEED_SCALE_M_S, u[1] * self.p_scale, u[2],
                 u[3:3 + n] + 1j * u[3 + n:3 + 2 * n])
 
+    def residual(self, u: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """F(u) alone (one Jacobian of the plant)."""
+        n = self.n
+        v, p, omega, q = self.unpack(u)
+        a = self.matrix(v, p)
+        inner = np.conj(ref) @ q
+        return np.concatenate([a @ q.real + omega * q.imag, a @ q.imag - omega * q.real,
+                               [inner.real - 1.0, inner.imag]])[:2 * n + 2]
+
     def residual_and_jacobian(self, u: np.ndarray, ref: np.ndarray):
         """F(u) (2n + 2) and dF/du ((2n + 2) x (2n + 3)); ``ref`` is w (complex)."""
         n = self.n
@@ -180,15 +190,41 @@ class HopfSystem:
         return max(self.weights, key=lambda k: self.weights[k][1] * abs(q[self.weights[k][0]]))
 
 
-def _newton(system: HopfSystem, u: np.ndarray, ref: np.ndarray, extra=None):
+def _newton(system: HopfSystem, u: np.ndarray, ref: np.ndarray, extra=None, chord=None):
     """Newton on the Hopf system; ``extra`` = (row, target) closes it (arclength or p fixed).
 
-    Returns the solution or None.
+    With ``chord`` (a Jacobian of the system near u, computed with the same ``ref``) the
+    chord method runs first: that Jacobian, only residuals evaluated; full Newton when it
+    does not converge. Returns the solution or None.
     """
     try:
+        if chord is not None:
+            found = _chord(system, u, ref, extra, chord)
+            if found is not None:
+                return found
         return _newton_in_range(system, u, ref, extra)
     except (ParameterError, ConvergenceError):      # left the valid parameter range
         return None
+
+
+def _chord(system, u, ref, extra, jac):
+    row, target = extra
+    full = np.vstack([jac, row])
+    last = np.inf
+    for _ in range(CHORD_MAX_ITER):
+        rhs = np.concatenate([system.residual(u, ref), [row @ u - target]])
+        try:
+            step = np.linalg.solve(full, -rhs)
+        except np.linalg.LinAlgError:
+            return None
+        size = float(np.max(np.abs(step)))
+        if not size < 0.5 * last and last < np.inf:
+            return None                                   # not contracting fast enough
+        u = u + step
+        last = size
+        if size < NEWTON_TOL * max(1.0, float(np.max(np.abs(u)))):
+            return u
+    return None
 
 
 def _newton_in_range(system, u, ref, extra):
@@ -211,8 +247,11 @@ def _newton_in_range(system, u, ref, extra):
 
 
 def _tangent(system: HopfSystem, u: np.ndarray, ref: np.ndarray,
-             previous: Optional[np.ndarray]) -> np.ndarray:
-    """Unit tangent (weighted norm) of the curve at u, oriented along ``previous``."""
+             previous: Optional[np.ndarray], with_jacobian: bool = False):
+    """Unit tangent (weighted norm) of the curve at u, oriented along ``previous``.
+
+    With ``with_jacobian``, (tangent, the system's Jacobian at u).
+    """
     _, jac = system.residual_and_jacobian(u, ref)
     if previous is None:
         t = np.linalg.svd(jac)[2][-1]
@@ -222,7 +261,7 @@ def _tangent(system: HopfSystem, u: np.ndarray, ref: np.ndarray,
     t = t / math.sqrt(float(np.sum(system.arc_weights * t * t)))
     if previous is not None and float(np.sum(system.arc_weights * t * previous)) < 0.0:
         t = -t
-    return t
+    return (t, jac) if with_jacobian else t
 
 
 def hopf_point_at(system: HopfSystem, p: float, v_guess: float, omega_guess: float,
@@ -271,11 +310,11 @@ def continue_curve(system: HopfSystem, u0: np.ndarray, box, direction: float = 1
                    describe: bool = True) -> HopfCurve:
     """Continue the Hopf curve from u0 in one direction.
 
-    +1: the initial tangent's p grows. Until it leaves ``box`` = ((V_min, V_max), (p_min, p_max)),
-    omega reaches 0, the step falls below DS_MIN or ``max_points`` are computed.
+    +1: the initial tangent's p grows. Until it leaves ``box`` = ((V_min, V_max),
+    (p_min, p_max)), omega reaches 0, the step falls below DS_MIN or ``max_points`` are computed.
     """
     ref = _q(system, u0)
-    t = _tangent(system, u0, ref, None)
+    t, jac = _tangent(system, u0, ref, None, with_jacobian=True)
     if t[1] * direction < 0.0 or (t[1] == 0.0 and t[0] * direction < 0.0):
         t = -t
     us = [u0]
@@ -285,7 +324,7 @@ def continue_curve(system: HopfSystem, u0: np.ndarray, box, direction: float = 1
     while len(us) < max_points:
         pred = u + ds * t
         row = t * system.arc_weights
-        new = _newton(system, pred, ref, (row, row @ pred))
+        new = _newton(system, pred, ref, (row, row @ pred), chord=jac)
         if new is None or new[2] <= 0.0:
             ds *= 0.5
             if ds < DS_MIN:
@@ -305,7 +344,7 @@ def continue_curve(system: HopfSystem, u0: np.ndarray, box, direction: float = 1
             end = 'closed'
             break
         ref = _q(system, new)
-        t = _tangent(system, new, ref, t)
+        t, jac = _tangent(system, new, ref, t, with_jacobian=True)
         us.append(new)
         u = new
         ds = min(ds * 1.5, ds_max)

@@ -24,13 +24,13 @@ H2 = 1e-4
 H3 = 2e-3
 
 
-def _second(f, x, u):
-    """D^2 f(x)[u, u] (real u)."""
+def _second(f, x, u, f0):
+    """D^2 f(x)[u, u] (real u); f0 = f(x)."""
     scale = float(np.max(np.abs(u)))
     if scale == 0.0:
         return np.zeros_like(x)
     h = H2 / scale
-    return (f(x + h * u) - 2.0 * f(x) + f(x - h * u)) / (h * h)
+    return (f(x + h * u) - 2.0 * f0 + f(x - h * u)) / (h * h)
 
 
 def _third(f, x, u):
@@ -43,15 +43,9 @@ def _third(f, x, u):
             - f(x - 2 * h * u)) / (2.0 * h ** 3)
 
 
-def _bilinear_real(f, x, u, w):
-    return 0.25 * (_second(f, x, u + w) - _second(f, x, u - w))
-
-
-def bilinear(f, x, u, w):
-    """B(u, w) for complex u, w."""
-    a, b, c, d = u.real, u.imag, w.real, w.imag
-    return (_bilinear_real(f, x, a, c) - _bilinear_real(f, x, b, d)
-            + 1j * (_bilinear_real(f, x, a, d) + _bilinear_real(f, x, b, c)))
+def _bilinear_real(f, x, u, w, f0):
+    """B(u, w) for real u, w by polarisation."""
+    return 0.25 * (_second(f, x, u + w, f0) - _second(f, x, u - w, f0))
 
 
 def trilinear_qqbar(f, x, q):
@@ -68,7 +62,11 @@ def first_lyapunov(f, x, jac, omega, q, amplitude_index):
     """Re c_1 (1/(s unit^2) of the amplitude state) of the Hopf point (module docstring).
 
     f: x -> dx/dt at the point's speed and parameters; x: the equilibrium; jac: the
-    Jacobian there; omega > 0 with jac q = i omega q.
+    Jacobian there; omega > 0 with jac q = i omega q. B is bilinear and symmetric, so with
+    q = a + i b: B(q, conj q) = B(a, a) + B(b, b), B(q, q) = B(a, a) - B(b, b) + 2i B(a, b),
+    and for the real h11 and the complex h20 = c + i d,
+    B(q, h11) = B(a, h11) + i B(b, h11), B(conj q, h20) = B(a, c) + B(b, d) + i (B(a, d) -
+    B(b, c)).
     """
     q = np.asarray(q, dtype=complex)
     q = q * (0.5 / q[amplitude_index])
@@ -76,11 +74,17 @@ def first_lyapunov(f, x, jac, omega, q, amplitude_index):
     left = vecs[:, int(np.argmin(np.abs(vals - 1j * omega)))]     # left^T jac = i w left^T
     left = left / (left @ q)                                      # <p, y> = left^T y
     n = x.size
-    b_qq = bilinear(f, x, q, q)
-    b_qqbar = bilinear(f, x, q, q.conj())
+    f0 = f(x)
+    a, b = q.real, q.imag
+    b_aa, b_bb = _second(f, x, a, f0), _second(f, x, b, f0)
+    b_ab = _bilinear_real(f, x, a, b, f0)
+    b_qqbar = b_aa + b_bb
+    b_qq = b_aa - b_bb + 2j * b_ab
     h11 = np.linalg.solve(jac, b_qqbar)
     h20 = np.linalg.solve(2j * omega * np.eye(n) - jac, b_qq)
-    value = (left @ trilinear_qqbar(f, x, q)
-             - 2.0 * (left @ bilinear(f, x, q, h11.astype(complex)))
-             + left @ bilinear(f, x, q.conj(), h20))
+    b_q_h11 = _bilinear_real(f, x, a, h11, f0) + 1j * _bilinear_real(f, x, b, h11, f0)
+    c, d = h20.real, h20.imag
+    b_qbar_h20 = (_bilinear_real(f, x, a, c, f0) + _bilinear_real(f, x, b, d, f0)
+                  + 1j * (_bilinear_real(f, x, a, d, f0) - _bilinear_real(f, x, b, c, f0)))
+    value = left @ trilinear_qqbar(f, x, q) - 2.0 * (left @ b_q_h11) + left @ b_qbar_h20
     return 0.5 * float(value.real)

@@ -1,0 +1,112 @@
+#!/usr/bin/env python3
+"""Benchmark of the two-parameter continuation (shimmy_ros.core.analysis.continuation).
+
+(a) a Hopf curve of 200 points: the dsj2023 default gear in (V, C_psi) from its Hopf point
+    (pseudo-arclength, equilibrium solved along, first Lyapunov coefficient and mode family
+    at every point). Target: <= 2 s. Peer, side by side: the same boundary the way a grid
+    study gets it, the critical-velocity search (eigenvalue grid + Brent) at each of the
+    curve's 200 C_psi values; the ratio and the largest speed difference are printed.
+(b) the (V, F_z) chart of the thota2009 plant over V 0.5-200 m/s, F_z 5-200 kN: every Hopf
+    curve in the box (seeded at 3 loads), its GH / HH / ZH points and the 60 x 40 region grid.
+    Target: <= 10 s.
+
+AUTO-07p's time on the same curve is not measured here (the AUTO oracle is another part of
+issue 22). Each timing is the min and median of --repeat runs after a warm-up (numba
+compilation or cache load). Exits 1 when a target is missed, naming it.
+Run: python bench/bench_continuation.py [--repeat N]
+"""
+
+import os
+
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('NUMBA_NUM_THREADS', '1')
+
+import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
+from pathlib import Path  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from shimmy_ros.core import plants  # noqa: E402
+from shimmy_ros.core.analysis import stability  # noqa: E402
+from shimmy_ros.core.analysis.continuation import chart, hopf  # noqa: E402
+from shimmy_ros.core.physics import parameters as gear  # noqa: E402
+
+TARGET_CURVE_S = 2.0
+TARGET_CHART_S = 10.0
+CURVE_POINTS = 200
+
+
+def timed(fn, repeat):
+    """(min, median, last result) of ``repeat`` calls after one warm-up call."""
+    fn()
+    times, result = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times), result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--repeat', type=int, default=3, help='timed runs per item (>= 1)')
+    args = parser.parse_args(argv)
+    repeat = max(1, args.repeat)
+    missed = []
+
+    plant = plants.get('dsj2023')
+    values = plant.defaults()
+    vc = stability.critical_velocity(gear.load_parameters()).speed_m_s
+    box = ((1.0, 150.0), (0.0, 1000.0))
+
+    def curve():
+        return hopf.curve_through(plant, values, 'torsional_damping_nm_s_per_rad', vc, box,
+                                  points=CURVE_POINTS, ds_max=0.02)
+
+    lo, med, result = timed(curve, repeat)
+    v, c_psi, freq, _ = result.arrays()
+    print(f'(a) dsj2023 Hopf curve in (V, C_psi), {len(v)} points: {lo:.2f} / {med:.2f} s '
+          f'(target <= {TARGET_CURVE_S:g} s) -- V {v.min():.2f}-{v.max():.2f} m/s, C_psi '
+          f'{c_psi.min():.3f}-{c_psi.max():.3f} N m s/rad, end {result.end}')
+    if len(v) < CURVE_POINTS:
+        missed.append(f'(a) the curve has {len(v)} < {CURVE_POINTS} points')
+    if lo > TARGET_CURVE_S:
+        missed.append(f'(a) Hopf curve {lo:.2f} s > {TARGET_CURVE_S:g} s')
+    shipped = gear.load_parameters()
+
+    def peer():
+        return [stability.critical_velocity(shipped.replace(
+            torsional_damping_nm_s_per_rad=float(c))).speed_m_s for c in c_psi]
+
+    lo_p, med_p, speeds = timed(peer, repeat)
+    diff = max(abs(a - b) for a, b in zip(speeds, v) if a is not None)
+    print(f'    peer: critical-velocity search at the same {len(c_psi)} C_psi values: '
+          f'{lo_p:.2f} / {med_p:.2f} s, {lo_p / lo:.2f} x the curve; largest speed '
+          f'difference {diff:.2e} m/s')
+
+    thota = plants.get('thota2009')
+
+    def thota_chart():
+        return chart.compute(thota, thota.defaults(), 'vertical_force_n', (5e3, 2e5),
+                             (0.5, 200.0), max_points=2000)
+
+    lo_c, med_c, ch = timed(thota_chart, repeat)
+    codim2 = ', '.join(f'{p.kind} {p.speed_m_s:.2f} m/s {p.parameter:.0f} N'
+                       for p in ch.codim2()) or 'none'
+    print(f'(b) thota2009 (V, F_z) chart: {lo_c:.2f} / {med_c:.2f} s (target <= '
+          f'{TARGET_CHART_S:g} s) -- {len(ch.curves)} curves, '
+          f'{sum(len(c.points) for c in ch.curves)} points, regions {", ".join(ch.labels)}; '
+          f'codim-2: {codim2}')
+    if lo_c > TARGET_CHART_S:
+        missed.append(f'(b) Thota chart {lo_c:.2f} s > {TARGET_CHART_S:g} s')
+    for text in missed:
+        print(f'MISSED: {text}')
+    return 1 if missed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
