@@ -140,7 +140,8 @@ def figure(chart: Chart, path: Path, title: Optional[str] = None) -> Path:
     ax.set_xlabel('forward speed V, m/s')
     ax.set_ylabel(f'{chart.parameter}, {chart.unit}')
     ax.set_title(title or f'{chart.plant}: stability of straight rolling in (V, '
-                          f'{chart.parameter}); GH Bautin, HH Hopf-Hopf, ZH zero-Hopf')
+                          f'{chart.parameter})\nHopf curves; GH Bautin, HH Hopf-Hopf, '
+                          'ZH zero-Hopf', fontsize=10)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
