@@ -52,6 +52,7 @@ def test_dsj2023_hopf_point_agrees_with_the_eigenvalue_search():
     vc = stability.critical_velocity(gear.load_parameters(), xtol_m_s=1e-10)
     assert point.speed_m_s == pytest.approx(vc.speed_m_s, rel=1e-8)
     assert point.frequency_hz == pytest.approx(vc.frequency_hz, rel=1e-8)
+    assert 60.5 <= point.speed_m_s * 3.6 <= 61.5    # the seed paper, section 5: 61 km/h
 
 
 def test_first_lyapunov_coefficient_agrees_with_the_limit_cycle_branch_estimate():

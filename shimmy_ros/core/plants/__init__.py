@@ -65,6 +65,4 @@ def load_file(path: Optional[Path], model: Optional[str] = None) -> Tuple[Plant,
     if named is not None and model is not None and named != model:
         raise ParameterError(f'{path}: the file is for model {brief(named)}, not {model!r}')
     plant = get(named or model or DEFAULT_PLANT)
-    if plant.name == DEFAULT_PLANT:
-        return plant, gear.load_parameters(Path(path)).to_dict()
-    return plant, plant.validate(data, str(path))
+    return plant, plant.read_values(Path(path), data)

@@ -127,6 +127,10 @@ class Plant:
                                  f'{self.name!r}')
         return {k: params[k].check(values[k]) for k in params}
 
+    def read_values(self, path, data: Mapping[str, Any]) -> Dict[str, Any]:
+        """The validated values of a gear file (``data``: its mapping without ``model``)."""
+        return self.validate(data, str(path))
+
     def with_values(self, values: Mapping[str, Any], **changes: Any) -> Dict[str, Any]:
         """A validated copy of ``values`` with ``changes`` applied."""
         merged = dict(values)

@@ -75,6 +75,10 @@ class Dsj2023(Plant):
         """GearParameters fields with the shipped values and their file comments."""
         return dict(_parameters())
 
+    def read_values(self, path, data):
+        """Through the 5-DOF loader (every check it makes on a gear file)."""
+        return gear.load_parameters(path).to_dict()
+
     def validate(self, values: Mapping[str, Any], source: str = 'parameters') -> Dict[str, Any]:
         """The GearParameters validation (every constraint of the 5-DOF model)."""
         return gear.from_mapping(values, source).to_dict()
