@@ -54,6 +54,11 @@ def run(args, out=None) -> int:
     if name not in plant.numeric_parameters():
         raise ParameterError(f'--chart: {name[:60]!r} is not a numeric parameter of model '
                              f'{plant.name!r} (numeric: {", ".join(plant.numeric_parameters())})')
+    for end in (lo, hi):                  # both ends valid: a range the model accepts
+        try:
+            plant.pack_checked(plant.with_value(values, name, end))
+        except ParameterError as exc:
+            raise ParameterError(f'--chart {name}:{lo:g}:{hi:g}: {exc}') from None
     speeds = args.chart_speeds or (0.5, args.max_speed)
     t0 = time.perf_counter()
     result = chart.compute(plant, values, name, (lo, hi), speeds,
