@@ -134,3 +134,20 @@ def test_dry_friction_hopf_speed_is_a_smoothing_artefact_while_the_fold_is_not()
     assert 'torsional_friction_smoothing_rad_s = 0.1' in note and 'fold' in note
     assert friction.smoothing_note(plants.get('dsj2023'), plants.get('dsj2023').defaults()) \
         is None
+
+
+def test_dsj2023_hopf_curve_points_are_onsets_of_the_eigenvalue_search():
+    """Each continued point (V, C_psi) is where stability.critical_velocity puts the onset."""
+    plant = plants.get('dsj2023')
+    values = plant.defaults()
+    vc = stability.critical_velocity(gear.load_parameters()).speed_m_s
+    curve = hopf.curve_through(plant, values, 'torsional_damping_nm_s_per_rad', vc,
+                               ((1.0, 150.0), (0.0, 100.0)), points=25, ds_max=0.05)
+    shipped = gear.load_parameters()
+    for point in curve.points[::3]:
+        ref = stability.critical_velocity(shipped.replace(
+            torsional_damping_nm_s_per_rad=point.parameter), xtol_m_s=1e-10)
+        assert point.speed_m_s == pytest.approx(ref.speed_m_s, rel=1e-7)
+        assert point.frequency_hz == pytest.approx(ref.frequency_hz, rel=1e-7)
+    c_psi = [p.parameter for p in curve.points]
+    assert max(c_psi) > 1.5 * values['torsional_damping_nm_s_per_rad']
