@@ -121,6 +121,14 @@ class HopfSystem:
 
     # ------------------------------------------------------------------ the system
 
+    def valid(self, u: np.ndarray) -> bool:
+        """True when the parameter value of u is one the plant accepts."""
+        try:
+            self.coefficients(float(u[1] * self.p_scale))
+        except ParameterError:
+            return False
+        return True
+
     def unpack(self, u: np.ndarray) -> Tuple[float, float, float, np.ndarray]:
         """(V m/s, p, omega rad/s, complex q) of a scaled unknown vector."""
         n = self.n
@@ -311,7 +319,9 @@ def continue_curve(system: HopfSystem, u0: np.ndarray, box, direction: float = 1
     """Continue the Hopf curve from u0 in one direction.
 
     +1: the initial tangent's p grows. Until it leaves ``box`` = ((V_min, V_max),
-    (p_min, p_max)), omega reaches 0, the step falls below DS_MIN or ``max_points`` are computed.
+    (p_min, p_max)) ('box'), omega reaches 0 ('omega_zero'), the curve closes ('closed'), the
+    parameter leaves the plant's valid range ('range'), the step falls below DS_MIN ('step')
+    or ``max_points`` are computed ('max_points').
     """
     ref = _q(system, u0)
     t, jac = _tangent(system, u0, ref, None, with_jacobian=True)
@@ -328,7 +338,7 @@ def continue_curve(system: HopfSystem, u0: np.ndarray, box, direction: float = 1
         if new is None or new[2] <= 0.0:
             ds *= 0.5
             if ds < DS_MIN:
-                end = 'step'
+                end = 'range' if not system.valid(pred) else 'step'
                 break
             continue
         if not _inside(system, new, box):
