@@ -12,13 +12,13 @@ from shimmy_ros.core.plants.base import finite_difference_jacobian
 
 
 def test_registry_lists_the_plants_and_refuses_an_unknown_name():
-    assert {'dsj2023', 'thota2009', 'towed_wheel'} <= set(plants.names())
+    assert {'dsj2023', 'thota2009', 'somieski1997', 'towed_wheel'} <= set(plants.names())
     assert plants.DEFAULT_PLANT == 'dsj2023'
     with pytest.raises(ParameterError, match="unknown model 'nope'"):
         plants.get('nope')
 
 
-@pytest.mark.parametrize('name', ['dsj2023', 'thota2009', 'towed_wheel'])
+@pytest.mark.parametrize('name', ['dsj2023', 'thota2009', 'somieski1997', 'towed_wheel'])
 def test_every_plant_declares_states_parameters_with_provenance_and_joints(name):
     plant = plants.get(name)
     params = plant.parameters()
@@ -35,7 +35,7 @@ def test_every_plant_declares_states_parameters_with_provenance_and_joints(name)
         assert 0 <= i < plant.n_states and w > 0.0
 
 
-@pytest.mark.parametrize('name', ['dsj2023', 'thota2009', 'towed_wheel'])
+@pytest.mark.parametrize('name', ['dsj2023', 'thota2009', 'somieski1997', 'towed_wheel'])
 def test_jacobian_matches_central_differences_off_equilibrium(name):
     plant = plants.get(name)
     c = plant.pack(plant.defaults())
@@ -46,7 +46,7 @@ def test_jacobian_matches_central_differences_off_equilibrium(name):
     assert np.allclose(jac, ref, rtol=1e-5, atol=1e-6 * np.abs(ref).max())
 
 
-@pytest.mark.parametrize('name', ['thota2009', 'towed_wheel'])
+@pytest.mark.parametrize('name', ['thota2009', 'somieski1997', 'towed_wheel'])
 def test_bad_values_are_refused_naming_the_parameter(name):
     plant = plants.get(name)
     values = plant.defaults()
@@ -134,3 +134,32 @@ def test_thota2009_is_the_authors_equation_file_with_its_values():
             u = rng.uniform(-1, 1, 5) * np.array([0.1, 3.0, 0.02, 0.5, 0.03])
             ours, ref = plant.rhs(u, v, c), _thota_5d_f(u, par)
             assert np.allclose(ours, ref, rtol=1e-6, atol=1e-9 * np.abs(ref).max())
+
+
+def _somieski_matlab(y, v):
+    """Transcribe the torsion lines of the DST Matlab odefile1.m with parameterset.m's values.
+
+    Signed as the file writes them (c = -1e5, k = -45, kappa = -270), rake 0, the bilinear
+    side force of its if-branch.
+    """
+    a, e, fz, c, cfa, cma, k, kappa, sigma = 0.1, 0.12, 5.49853e4, -1e5, 20.0, -2.0, -45.0, \
+        -270.0, 0.3
+    alphag, delta = 10 * math.pi / 180, 5 * math.pi / 180
+    alpha = math.atan(y[2] / sigma)
+    fy = cfa * alpha * fz if abs(alpha) <= delta else cfa * delta * fz * math.copysign(1, alpha)
+    mz = (fz * cma * 10) / 180 * math.sin(180 * alpha / 10) if abs(alpha) <= alphag else 0.0
+    m4 = y[1] * kappa / v
+    return np.array([y[1], k * y[1] + c * y[0] + mz - e * fy + m4,
+                     v * math.sin(y[0]) + (e - a) * y[1] * math.cos(y[0])
+                     - (v / sigma) * y[2] * math.cos(y[0])])
+
+
+def test_somieski1997_is_the_matlab_files_torsion_model():
+    plant = plants.get('somieski1997')
+    c = plant.pack(plant.defaults())
+    rng = np.random.default_rng(11)
+    for v in (10.0, 205.0):
+        for scale in (0.005, 0.1):             # inside and beyond the side-force limit
+            y = rng.uniform(-1, 1, 3) * np.array([0.05, 5.0, scale])
+            ref = _somieski_matlab(y, v)
+            assert np.allclose(plant.rhs(y, v, c), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())

@@ -13,6 +13,7 @@ import yaml
 from shimmy_ros.core.errors import brief, ParameterError
 from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
 from shimmy_ros.core.plants.dsj2023 import Dsj2023
+from shimmy_ros.core.plants.somieski1997 import Somieski1997
 from shimmy_ros.core.plants.thota2009 import Thota2009
 from shimmy_ros.core.plants.towed_wheel import TowedWheel
 
@@ -23,7 +24,8 @@ DEFAULT_PLANT = 'dsj2023'
 #: The key of a gear file naming its plant.
 MODEL_KEY = 'model'
 
-_PLANTS: Dict[str, Plant] = {p.name: p for p in (Dsj2023(), Thota2009(), TowedWheel())}
+_PLANTS: Dict[str, Plant] = {p.name: p for p in (Dsj2023(), Thota2009(), Somieski1997(),
+                                                 TowedWheel())}
 
 
 def names():
