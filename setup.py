@@ -12,11 +12,13 @@ PACKAGE = 'shimmy_ros'
 
 
 class InstallAndCompile(install):
-    """install (what colcon build runs), then compile the model ahead into numba's cache.
+    """install (what colcon build runs), then compile the model ahead for every user.
 
     The compiled code is cached per installed source file, so this runs against the
-    installed copy: the first start of the installed node is then a warm one. Set
-    SHIMMY_ROS_NO_PRECOMPILE=1 to skip it; a failure only warns.
+    installed copy, into the package (``--ship``: shimmy_ros/_compiled, readable by all),
+    from which each user's first import seeds their own cache: the first start of the
+    installed node is then a warm one for any user. Set SHIMMY_ROS_NO_PRECOMPILE=1 to skip
+    it; a failure only warns.
     """
 
     def run(self):
@@ -30,7 +32,7 @@ class InstallAndCompile(install):
         # the gear file installed with this copy (not whichever an older install shares)
         gear = os.path.join(os.path.abspath(self.install_data), 'share', PACKAGE, 'config',
                             'light_aircraft_nose_gear.yaml')
-        command = [sys.executable, '-P', '-m', 'shimmy_ros.core.precompile']
+        command = [sys.executable, '-P', '-m', 'shimmy_ros.core.precompile', '--ship']
         if os.path.isfile(gear):
             command += ['--gear-file', gear]
         try:

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Create .venv with the pinned dependencies and shimmy_ros installed (reinstalled on every run, so it matches the source).
 # Safe to run again: an existing .venv is reused and only what is missing is installed.
-# Then compile the model ahead (numba's cache, for the installed copy), so the first start is warm.
+# Then compile the model ahead into the installed package (numba's cache, for every user), so a first start is warm.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
@@ -11,4 +11,4 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall .
 # -P: import the installed copy (not ./shimmy_ros): numba caches per source file
-.venv/bin/python -P -m shimmy_ros.core.precompile
+.venv/bin/python -P -m shimmy_ros.core.precompile --ship

@@ -11,7 +11,6 @@ mode does on pause, reset, divergence and clock jumps.
 
 import gc
 import json
-import os
 from pathlib import Path
 import sys
 import time
@@ -72,16 +71,22 @@ class GearSimNode(Drive, Node):
         self.mode = ('external' if use_sim_time else
                      'as_fast_as_possible' if self.p['as_fast_as_possible'] else 'realtime')
         self.batch = self.mode == 'as_fast_as_possible' or self.p['duration_s'] > 0.0
-        # publishers first: discovery goes on while the compiled model loads
+        # inputs first, taken from now on and handled by the first period: a message sent
+        # once the subscription is visible is not lost however long the model takes to load
+        self._init_inputs()
+        self.ports[0].hold()
+        cold = not precompile.cache_warm(('period step',))
+        try:
+            with precompile.CompileNotice(self.log.info, cold):
+                self.session = self._make_session(gear_values)   # (loads or compiles the model)
+        except BaseException:
+            for port in self.ports:            # no thread left taking from a dying node
+                port.close()
+            raise
+        # the outputs are advertised once the node can publish them
         library = MessageLibrary()
         publishers = create_publishers(self, self.mode == 'as_fast_as_possible' or (
             self.mode == 'realtime' and self.p['publish_clock']), rig.output_keys(self.p))
-        if not precompile.cache_warm(('period step',)):
-            self.log.info(f'first start with an empty compile cache '
-                          f'({os.environ.get("NUMBA_CACHE_DIR")}): compiling the period step '
-                          f'now, a few seconds (scripts/setup.sh and colcon build compile '
-                          f'ahead of time)')
-        self.session = self._make_session(gear_values)      # (loads or compiles the model)
         self.profile_source = json.dumps(self.session.sim.profile.source, sort_keys=True)
         self._init_time_base()
         self._init_topics(publishers, library)
@@ -135,23 +140,28 @@ class GearSimNode(Drive, Node):
         self._profile_bytes: Optional[bytes] = None
         self._first_publish_s: Optional[float] = None
 
+    def _init_inputs(self) -> None:
+        """The velocity and runway-profile ports (their messages reach a session later)."""
+        self.rejection_log = RejectionLog(self.log.warning)
+        sink = InputSink(lambda topic, log_ns, data: self.recorder.write(topic, log_ns, data),
+                         lambda error: self.session.reject(error), self.rejection_log,
+                         self._event)
+        self._sink = sink
+        self.ports = input_ports(self, sink, lambda: self.p['runway.max_points'],
+                                 self._apply_velocity, self._prepare_profile,
+                                 self._apply_profile)
+
     def _init_topics(self, publishers: Dict, library: MessageLibrary) -> None:
-        """Recorder, outputs, reports and input ports; everything recorded is registered."""
+        """Recorder, outputs, reports and the rig's port; everything recorded is registered."""
         recorded = {pub.topic_name: (msgs.TOPICS[key].type_name, msgs.TOPICS[key].qos)
                     for key, pub in publishers.items()}
         self.recorder = Recorder(recorded, library, on_error=lambda m: self.log.error(
             f'recording stopped, the simulation goes on: {m}'))
         self.outputs = PeriodOutputs(publishers, self.recorder)
         self.reports = Reports(publishers, self.recorder, library)
-        self.rejection_log = RejectionLog(self.log.warning)
-        sink = InputSink(self.recorder.write, self.session.reject, self.rejection_log,
-                         self._event)
-        self.ports = input_ports(self, sink, lambda: self.p['runway.max_points'],
-                                 self._apply_velocity, self._prepare_profile,
-                                 self._apply_profile)
         self.rig_link = None
         if self.session.actuator is not None:
-            self.rig_link = RigLink(self, sink, self.p, self.lockstep)
+            self.rig_link = RigLink(self, self._sink, self.p, self.lockstep)
             self.ports.append(self.rig_link.port)
         self._names = dict(self.outputs.names)
         for key, port in zip(INPUT_KEYS, self.ports):
@@ -422,7 +432,7 @@ class GearSimNode(Drive, Node):
 
     def close(self) -> None:
         """Finalise the recording (on shutdown)."""
-        path = self.recorder.stop()
+        path = self.recorder.stop() if hasattr(self, 'recorder') else None
         if path:
             self.log.info(f'recording finalised: {path}')
         for port in getattr(self, 'ports', ()):

@@ -17,6 +17,11 @@ without a log call per message).
 The runway profile, whose messages may be megabytes, is taken by a background thread
 (:class:`BackgroundPort`): rcl's copy of a large message runs without the GIL, so the
 periods go on meanwhile; the tick only picks up what the thread prepared.
+
+The node subscribes before it loads or compiles its model, and :meth:`InputPort.hold`
+takes what comes meanwhile in a thread (the transport would keep only the topic's depth
+of messages over a start of seconds): the first poll handles every held message in order,
+so nothing published once the subscription is visible is lost.
 """
 
 import ctypes
@@ -39,6 +44,8 @@ RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 BACKGROUND_POLL_S = 0.01
 #: Bytes of a message its size check sees (headers with their frame ids).
 HEAD_BYTES = 4096
+#: Most messages of one topic held over the start-up (later ones are counted as dropped).
+HOLD_LIMIT = 10_000
 
 
 class _Allocator(ctypes.Structure):
@@ -215,6 +222,59 @@ class InputPort:
         self._check_size = check_size
         self._apply = apply
         self._sink = sink
+        self._held: Optional[list] = None
+        self._hold_stop = threading.Event()
+        self._hold_thread: Optional[threading.Thread] = None
+        #: Messages taken while held beyond HOLD_LIMIT (not handled).
+        self.held_dropped = 0
+
+    def hold(self) -> None:
+        """Take this topic's messages in a thread until the first :meth:`poll` (start-up)."""
+        self._held = []
+        self._hold_thread = threading.Thread(target=self._take_held, daemon=True,
+                                             name=f'hold {self.what}')
+        self._hold_thread.start()
+
+    def _take_held(self) -> None:
+        taker = self.subscription.taker
+        while not self._hold_stop.is_set():
+            try:
+                item = taker.take()
+            except ShimmyError:
+                item = None
+            if item is None:
+                self._hold_stop.wait(BACKGROUND_POLL_S)
+                continue
+            length, sequence = item
+            refused = self._check_size(length, taker.head(HEAD_BYTES))
+            if len(self._held) >= HOLD_LIMIT:
+                self.held_dropped += 1
+                continue
+            self._held.append((length, sequence, refused,
+                               None if refused is not None else taker.data()))
+
+    def _release_held(self, log_ns: Optional[int], wall_ns: int) -> int:
+        """Stop holding; handle what was held, in order; returns how many."""
+        self._hold_stop.set()
+        self._hold_thread.join()
+        self._hold_thread = None
+        held, self._held = self._held, None
+        self.counter.offered += self.held_dropped         # reported as dropped
+        for length, sequence, refused, data in held:
+            self._handle(length, sequence, refused, data, log_ns, wall_ns)
+        return len(held)
+
+    def _handle(self, length: int, sequence: Optional[int], refused: Optional[ShimmyError],
+                data: Optional[bytes], log_ns: Optional[int], wall_ns: int) -> None:
+        self.counter.took(sequence)
+        if refused is not None:
+            self._sink.refused(self, log_ns, length, refused)
+            return
+        self._sink.received(self, log_ns, data)
+        try:
+            self._apply(data, wall_ns)
+        except ShimmyError as exc:
+            self._sink.rejected(self, exc)
 
     @property
     def topic_name(self) -> str:
@@ -222,7 +282,11 @@ class InputPort:
         return self.subscription.topic_name
 
     def poll(self, log_ns: Optional[int], wall_ns: int) -> int:
-        """Take and handle up to ``budget`` waiting messages; returns how many."""
+        """Take and handle up to ``budget`` waiting messages; returns how many.
+
+        The first poll after :meth:`hold` handles every held message first.
+        """
+        held = 0 if self._hold_thread is None else self._release_held(log_ns, wall_ns)
         taker = self.subscription.taker
         counter = self.counter
         n = 0
@@ -230,26 +294,22 @@ class InputPort:
             item = taker.take()
             if item is None:
                 if n == 0:
-                    return 0
+                    return held
                 break
             n += 1
             length, sequence = item
-            counter.took(sequence)
             refused = self._check_size(length, taker.head(HEAD_BYTES))
-            if refused is not None:
-                self._sink.refused(self, log_ns, length, refused)
-                continue
-            data = taker.data()
-            self._sink.received(self, log_ns, data)
-            try:
-                self._apply(data, wall_ns)
-            except ShimmyError as exc:
-                self._sink.rejected(self, exc)
+            self._handle(length, sequence, refused,
+                         None if refused is not None else taker.data(), log_ns, wall_ns)
         counter.tick(n)
-        return n
+        return held + n
 
     def close(self) -> None:
         """Stop taking (and release the subscription)."""
+        self._hold_stop.set()
+        if self._hold_thread is not None:
+            self._hold_thread.join()
+            self._hold_thread = None
         self.subscription.destroy()
 
 
