@@ -30,8 +30,13 @@ import shutil
 import tempfile
 from typing import Optional
 
-#: Where the install puts the cache it builds for every user (inside this package).
-SHIPPED_ROOT = Path(__file__).resolve().parent.parent / '_compiled'
+#: Where the install puts the cache it builds for every user (inside this package);
+#: SHIMMY_ROS_COMPILED_CACHE names another directory, or none when empty (a truly cold start,
+#: as the tests and bench/bench_startup.py make one).
+PACKAGE_CACHE_ROOT = Path(__file__).resolve().parent.parent / '_compiled'
+_ROOT = os.environ.get('SHIMMY_ROS_COMPILED_CACHE')
+SHIPPED_ROOT: Optional[Path] = (PACKAGE_CACHE_ROOT if _ROOT is None else
+                                Path(_ROOT) if _ROOT else None)
 #: Marker file of a cache directory seeded from the shipped cache.
 SEEDED_MARKER = '.seeded'
 #: File of the shipped cache naming its build (the install writes it last).
@@ -56,6 +61,8 @@ def _numba_cache_dir() -> str:
 
 def shipped_cache_dir() -> Optional[Path]:
     """The cache built at install for these sources, when there is one."""
+    if SHIPPED_ROOT is None:
+        return None
     path = SHIPPED_ROOT / CACHE_NAME
     return path if path.is_dir() else None
 

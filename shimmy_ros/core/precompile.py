@@ -188,7 +188,7 @@ def main(argv=None) -> int:
                              'does)')
     args = parser.parse_args(argv)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, flush=True))
-    target = core.SHIPPED_ROOT / core.CACHE_NAME if args.ship else None
+    target = core.PACKAGE_CACHE_ROOT / core.CACHE_NAME if args.ship else None
     if target is not None:
         if 'shimmy_ros.core.physics' in sys.modules:
             print('shimmy_precompile: error: --ship must run before the model is imported',
@@ -220,7 +220,7 @@ def _publish(target: Path) -> None:
     """Make a shipped cache readable by every user, then name its build (seeding starts)."""
     for path in [target, *target.rglob('*')]:
         path.chmod(0o755 if path.is_dir() else 0o644)
-    (core.SHIPPED_ROOT).chmod(0o755)
+    target.parent.chmod(0o755)
     build = target / core.BUILD_ID
     build.write_text(f'{uuid.uuid4().hex}\n')
     build.chmod(0o644)
