@@ -29,14 +29,16 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- MCAP chunks (the run-file writer and readers) -->
+  <exec_depend>python3-zstandard</exec_depend>
   <!-- the -pip keys are not in rosdistro (numba is, but not for Ubuntu noble): they are
        defined in this package's rosdep.yaml -->
   <exec_depend>python3-numba-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-dask-distributed-pip</exec_depend>
   <exec_depend>python3-pyarrow-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-mcap-pip</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
 

@@ -43,3 +43,6 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+python3-zstandard:
+  debian: [python3-zstandard]
+  ubuntu: [python3-zstandard]

@@ -103,7 +103,15 @@ def encode_metadata(metadata: Dict[str, Any]) -> Dict[str, str]:
 
 
 class RunWriter:
-    """An MCAP file of one run being written (see the module docstring)."""
+    """An MCAP file of one run being written (see the module docstring).
+
+    :meth:`close` adds rosbag2's own metadata record (:func:`rosbag2_metadata`, complete:
+    every channel with its message count, the time span) before the summary, as rosbag2
+    does when it closes a bag; :class:`Recorder` writes it itself (also at the start).
+    """
+
+    #: Write the ``rosbag2`` record at :meth:`close`.
+    ROSBAG2_AT_CLOSE = True
 
     def __init__(self, path: Path, metadata: Dict[str, Any],
                  library: Optional[MessageLibrary] = None,
@@ -125,6 +133,7 @@ class RunWriter:
         self.flush_clock = flush_clock
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
+        self._channel_types: Dict[str, Tuple[str, Qos]] = {}
         self.messages = 0
         self.closed = False
         try:
@@ -162,6 +171,7 @@ class RunWriter:
                                  {'offered_qos_profiles': qos.to_yaml(),
                                   'topic_type_hash': self.library.type_hash(type_name)})
         self._channels[topic] = channel_id
+        self._channel_types[topic] = (type_name, qos)
         return channel_id
 
     def _failed(self, exc: OSError) -> RecordingError:
@@ -216,12 +226,23 @@ class RunWriter:
         except OSError:
             pass
 
+    def _add_rosbag2_metadata(self) -> None:
+        counts, first, last = self._writer.counts()
+        hashes = {type_name: self.library.type_hash(type_name)
+                  for type_name, _ in self._channel_types.values()}
+        self._writer.add_metadata(ROSBAG2_METADATA, rosbag2_metadata(
+            self.path.name, self._channel_types, hashes,
+            {topic: counts.get(cid, 0) for topic, cid in self._channels.items()},
+            first, last if first is not None else None))
+
     def close(self) -> None:
         """Write the summary (indexes, statistics) and close the file. Idempotent."""
         if self.closed:
             return
         self.closed = True
         try:
+            if self.ROSBAG2_AT_CLOSE:
+                self._add_rosbag2_metadata()
             self._writer.finish()
             self._file.flush()
             os.fsync(self._file.fileno())
@@ -476,8 +497,11 @@ class LiveRunWriter(RunWriter):
 
     A chunk closes every LIVE_CHUNK_PERIOD_S (its compression is short); what is closed is
     synced at least every ``sync_interval_s`` by :class:`_Syncer`, the most a power loss can
-    lose. The summary is written and synced at :meth:`close`, as by RunWriter.
+    lose. The summary is written and synced at :meth:`close`, as by RunWriter. Its
+    :class:`Recorder` writes the ``rosbag2`` record (at the start, and complete at the end).
     """
+
+    ROSBAG2_AT_CLOSE = False
 
     def __init__(self, path: Path, metadata: Dict[str, Any], library: MessageLibrary,
                  sync_interval_s: float = DEFAULT_FLUSH_INTERVAL_S):

@@ -287,6 +287,10 @@ class McapWriter:
         self.close_chunk()
         self._handle.flush()
 
+    def counts(self) -> Tuple[Dict[int, int], Optional[int], int]:
+        """(messages per channel id, first log time or None, last log time) so far."""
+        return dict(self._channel_counts), self._start_time, self._end_time
+
     def finish(self) -> None:
         """Close the chunk, write data end, summary, footer and the closing magic."""
         self.close_chunk(force=True)

@@ -1,0 +1,113 @@
+"""Packaging: package.xml declares what the package imports at run time, and nothing more;
+offline run files carry rosbag2's metadata record as node recordings do."""
+
+import ast
+from pathlib import Path
+import xml.etree.ElementTree as ElementTree
+
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+import yaml
+
+from conftest import REPO
+from shimmy_ros.core.formats import messages as msgs
+from shimmy_ros.tools import resimulate_cli, simulate_cli
+
+#: Third-party modules -> their rosdep key (rosdistro's, or this package's rosdep.yaml).
+ROSDEP_KEYS = {
+    'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces', 'std_srvs': 'std_srvs',
+    'ament_index_python': 'ament_index_python', 'launch': 'launch', 'launch_ros': 'launch_ros',
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba-pip',
+    'dask': 'python3-dask-distributed-pip', 'distributed': 'python3-dask-distributed-pip',
+    'pyarrow': 'python3-pyarrow-pip', 'zstandard': 'python3-zstandard',
+}
+#: Modules imported only under ``except ImportError`` (optional: lz4-compressed chunks).
+OPTIONAL = {'lz4'}
+
+
+def _imported(paths):
+    """Top-level names of the modules imported by these files (optional ones apart)."""
+    names, optional = set(), set()
+    for path in paths:
+        tree = ast.parse(path.read_text())
+        guarded = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Try) and any(
+                    isinstance(h.type, ast.Name) and h.type.id == 'ImportError'
+                    for h in node.handlers):
+                guarded.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                found = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                found = [node.module]
+            else:
+                continue
+            (optional if id(node) in guarded else names).update(n.split('.')[0] for n in found)
+    return names, optional
+
+
+def _third_party(names):
+    import sys
+    return {n for n in names if n not in sys.stdlib_module_names and n != 'shimmy_ros'}
+
+
+def test_package_xml_declares_exactly_what_is_imported_at_run_time():
+    files = sorted((REPO / 'shimmy_ros').rglob('*.py')) + sorted((REPO / 'launch').glob('*.py'))
+    names, optional = _imported(files)
+    third = _third_party(names)
+    assert _third_party(optional) == OPTIONAL
+    unknown = third - set(ROSDEP_KEYS)
+    assert not unknown, f'imported, with no rosdep key in this test: {sorted(unknown)}'
+    # message packages are loaded by type name (messages.py), not imported by name
+    message_packages = {name.split('/')[0] for name in vars(msgs).values()
+                        if isinstance(name, str) and name.count('/') == 2
+                        and '/msg/' in name}
+    wanted = {ROSDEP_KEYS[n] for n in third} | message_packages | {'builtin_interfaces'}
+    root = ElementTree.parse(REPO / 'package.xml').getroot()
+    declared = {e.text for e in root.findall('exec_depend')}
+    assert declared == wanted, (f'declared, not imported: {sorted(declared - wanted)}; '
+                                f'imported, not declared: {sorted(wanted - declared)}')
+    # every -pip key (exec or test) is defined in the package's rosdep.yaml
+    keys = yaml.safe_load((REPO / 'rosdep.yaml').read_text())
+    used = {e.text for e in root if e.tag.endswith('depend')}
+    assert {k for k in used if k.endswith('-pip')} <= set(keys)
+    assert set(keys) <= used | {'python3-zstandard'}, 'rosdep.yaml defines keys nothing uses'
+
+
+def _rosbag2_record(path: Path):
+    """The last rosbag2 record of a file with its summary, and every message via rosbags."""
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
+    assert records, f'{path.name} has no rosbag2 metadata record'
+    bag = yaml.safe_load(records[-1].metadata['serialized_metadata'])
+    stats = summary.statistics
+    assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['ros_distro']
+    assert bag['message_count'] == stats.message_count > 0
+    assert bag['starting_time']['nanoseconds_since_epoch'] == stats.message_start_time
+    assert bag['duration']['nanoseconds'] == stats.message_end_time - stats.message_start_time
+    assert bag['relative_file_paths'] == [path.name] and bag['files'][0]['path'] == path.name
+    by_topic = {c.topic: stats.channel_message_counts.get(c.id, 0)
+                for c in summary.channels.values()}
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in bag['topics_with_message_count']} == by_topic
+    for topic in bag['topics_with_message_count']:
+        meta = topic['topic_metadata']
+        assert meta['type_description_hash'].startswith('RIHS01_')
+        assert meta['offered_qos_profiles'][0]['durability'] in ('volatile', 'transient_local')
+    with AnyReader([path]) as reader:                 # an independent, strict reader
+        assert {c.topic for c in reader.connections} == set(by_topic)
+        assert sum(1 for _ in reader.messages()) == stats.message_count
+
+
+def test_offline_run_files_carry_the_rosbag2_record(tmp_path):
+    simulated = tmp_path / 'sim.mcap'
+    assert simulate_cli.main(['--speed', '12', '--duration', '1', '--disturbance', '1e-3',
+                              '-o', str(simulated), '--quiet']) == 0
+    _rosbag2_record(simulated)
+    again = tmp_path / 'resim.mcap'
+    assert resimulate_cli.main([str(simulated), '-o', str(again), '--quiet']) == 0
+    _rosbag2_record(again)
