@@ -152,8 +152,8 @@ def main() -> int:
             results['truly cold'] = [first_state_s('truly cold', work / 'truly_cold')]
     load1 = os.getloadavg()[0]
     peer = statistics.median(results['peer'])
-    print(f'\nfirst state after the spawn, s (min/median); start-up = that - the peer\'s '
-          f'median {peer:.2f} s (DDS discovery and rclpy taken out)')
+    print('\nfirst state after the spawn, s (min/median); start-up = that - the median of '
+          f'the peer, {peer:.2f} s (DDS discovery and rclpy taken out)')
     print(f'{"start":12s} {"first state":>14s} {"start-up":>14s}')
     startup = {}
     for kind, values in results.items():

@@ -223,7 +223,7 @@ def test_params_file_from_config_and_overrides(run):
     probe.spin_until(lambda: probe.diagnostics() is not None, what='diagnostics')
     log = node.log()
     assert 'ramp 0 -> 25 m/s at 1.5 m/s^2' in log          # the -p override wins
-    assert 'iso8608 runway' in log and 'realtime at 1000 Hz' in log
+    assert 'on an ISO 8608 runway of class' in log and 'real time at 1000 Hz' in log
     assert values(probe.diagnostics())['velocity_source'] == 'ramp'
     assert node.stop() == 0
 

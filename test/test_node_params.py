@@ -95,7 +95,7 @@ def test_integers_for_doubles_are_taken_at_start_up_and_typos_are_named(run):
     v = probe.wait_diagnostics(lambda v: float(v['sim_time_s']) > 0.0, 'diagnostics')
     assert v['speed_m_s'] == '12'
     log = node.log()
-    assert 'realtime at 100 Hz' in log
+    assert 'real time at 100 Hz' in log
     assert 'ignored parameter publish_rate = 200: gear_sim has no such parameter (did you ' \
            'mean publish_rate_hz?)' in log
     node.stop()

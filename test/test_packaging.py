@@ -1,5 +1,8 @@
-"""Packaging: package.xml declares what the package imports at run time, and nothing more;
-offline run files carry rosbag2's metadata record as node recordings do."""
+"""Packaging: package.xml and rosdep.yaml against the imports; rosbag2's record offline.
+
+package.xml declares what the package imports at run time, and nothing more; offline run
+files carry rosbag2's metadata record as node recordings do.
+"""
 
 import ast
 from pathlib import Path

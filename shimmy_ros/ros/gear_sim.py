@@ -40,6 +40,7 @@ from shimmy_ros.core.run.pacing import Pacer, TimingStats
 from shimmy_ros.core.run.replay import run_metadata
 from shimmy_ros.core.run.session import (
     changed_settings, GearSession, SpeedSchedule, VELOCITY_SETTINGS)
+from shimmy_ros.core.text import MODE_NAMES, runway_phrase
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.analysis import BackgroundAnalysis
 from shimmy_ros.ros.drive import (
@@ -236,9 +237,9 @@ class GearSimNode(Drive, Node):
         rec = self.recorder.status if self.recorder.active else 'recording off'
         critical = 'computed aside, logged when ready'
         self.log.info(
-            f'shimmy_ros {__version__}: 5-DOF nose gear {self.gear_file.name} on a '
-            f'{s.sim.profile.source["kind"]} runway, {s.schedule.describe()} until a velocity '
-            f'message arrives; {self.mode} at {1.0 / s.period_s:g} Hz '
+            f'shimmy_ros {__version__}: 5-DOF nose gear {self.gear_file.name} on '
+            f'{runway_phrase(s.sim.profile.source)}, {s.schedule.describe()} until a velocity '
+            f'message arrives; {MODE_NAMES[self.mode]} at {1.0 / s.period_s:g} Hz '
             f'({s.steps_per_period} x {s.sim.dt_s * 1e3:g} ms RK4 steps); critical velocity '
             f'{critical}; {rec}')
 
@@ -365,8 +366,14 @@ class GearSimNode(Drive, Node):
 
     def _srv_record(self, request, response):
         if request.data:
+            previous = self.recorder.writer.path if self.recorder.active else None
+            if previous is not None:
+                self.recorder.stop()
+                self.log.info(f'recording finalised: {previous} (a new file follows)')
             ok = self._start_recording()
             response.success, response.message = ok, self.recorder.status
+            if previous is not None:
+                response.message = f'closed {previous}; {response.message}'
         else:
             path = self.recorder.stop()
             response.success = True

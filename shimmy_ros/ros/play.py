@@ -21,6 +21,7 @@ import yaml
 from shimmy_ros.core.errors import brief, RunFileError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.mcap_io import read_run_reporting
+from shimmy_ros.core.text import plural
 from shimmy_ros.ros.gear_sim import message_class, to_qos
 from shimmy_ros.tools.common import EXIT_REFUSED, number, Parser, run_tool, say, warner
 
@@ -71,7 +72,8 @@ def build_parser():
     parser.add_argument('--wait-for-subscribers', default=0, metavar='N',
                         type=functools.partial(number, name='--wait-for-subscribers', lo=0,
                                                hi=1000, integer=True),
-                        help='start once every played topic has N subscribers')
+                        help='start once one of the played topics has N subscribers (the '
+                             'wait is logged)')
     parser.add_argument('--hold', default=0.0, metavar='S',
                         type=functools.partial(number, name='--hold', lo=0.0, hi=1e6),
                         help='keep the publishers (and latched messages) alive S seconds after '
@@ -108,6 +110,8 @@ class Player:
 
     #: Wait after the subscribers matched before playing, s (discovery is not symmetric).
     SETTLE_S = 0.5
+    #: How often a wait for subscribers is logged again, s.
+    WAIT_LOG_S = 5.0
 
     def __init__(self, node, messages: List[Tuple[int, str, bytes]], publishers, rate: float,
                  loop: bool, wait_for: int = 0):
@@ -119,20 +123,44 @@ class Player:
         self.finished = not messages
         self.started = False
         self._matched_at = None
+        self._logged_at = None
 
     def _start(self):
         self.index = 0
         self.t0_ns = self.clock.now().nanoseconds
         self.first_log = self.messages[0][0] if self.messages else 0
 
+    def _waited(self) -> bool:
+        """True once a played topic has ``wait_for`` subscribers (and settled); logs the wait."""
+        if not self.wait_for:
+            return True
+        if self._matched_at is None:
+            counts = {topic: pub.get_subscription_count()
+                      for topic, pub in self.publishers.items()}
+            best = max(counts.values(), default=0)
+            now = time.monotonic()
+            if best < self.wait_for:
+                if self._logged_at is None or now - self._logged_at >= self.WAIT_LOG_S:
+                    what = 'waiting for' if self._logged_at is None else 'still waiting for'
+                    self._logged_at = now
+                    topics = list(self.publishers)
+                    self.node.get_logger().info(
+                        f'{what} {plural(self.wait_for, "subscriber")} on any of the '
+                        f'{plural(len(topics), "played topic")} ({", ".join(topics[:6])}'
+                        f'{", ..." if len(topics) > 6 else ""}); {best} so far')
+                return False
+            self._matched_at = now
+            self.node.get_logger().info(
+                ', '.join(f'{plural(n, "subscriber")} on {topic}'
+                          for topic, n in counts.items() if n)
+                + f'; playing in {self.SETTLE_S:g} s')
+        return time.monotonic() - self._matched_at >= self.SETTLE_S
+
     def tick(self):
         if self.finished:
             return
         if not self.started:
-            if any(p.get_subscription_count() < self.wait_for for p in self.publishers.values()):
-                return
-            self._matched_at = self._matched_at or time.monotonic()
-            if self.wait_for and time.monotonic() - self._matched_at < self.SETTLE_S:
+            if not self._waited():
                 return
             self.started = True
             self._start()
@@ -209,13 +237,14 @@ def _play(args, ros_args, run, topics, classes) -> int:
                                                   run.channels[topic].sequences))
         times, shortened = compress_gaps([m[0] for m in merged], args.max_gap)
         if shortened:
-            say(PROG, 'warning', f'{shortened} gaps longer than {args.max_gap:g} s between '
-                                 f'recorded messages were shortened to it')
+            say(PROG, 'warning', f'{plural(shortened, "gap")} longer than {args.max_gap:g} s '
+                                 f'between recorded messages shortened to it')
         player = Player(node, [(t, m[2], m[3]) for t, m in zip(times, merged)], publishers,
                         args.rate, args.loop, args.wait_for_subscribers)
         node.create_timer(0.001, player.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        node.get_logger().info(f'playing {len(merged)} messages on {len(topics)} topics from '
-                               f'{args.run} at x{args.rate:g}' + (' (loop)' if args.loop else ''))
+        node.get_logger().info(f'playing {plural(len(merged), "message")} on '
+                               f'{plural(len(topics), "topic")} from {args.run} at '
+                               f'x{args.rate:g}' + (' (loop)' if args.loop else ''))
         executor = EventsExecutor()
         executor.add_node(node)
         hold_until = None
@@ -225,7 +254,7 @@ def _play(args, ros_args, run, topics, classes) -> int:
                 hold_until = hold_until or time.monotonic() + args.hold
                 if time.monotonic() >= hold_until:
                     break
-        node.get_logger().info(f'published {player.published} messages')
+        node.get_logger().info(f'published {plural(player.published, "message")}')
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -17,6 +17,7 @@ import sys
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.mcap_io import read_run_reporting
 from shimmy_ros.core.run.replay import resimulate
+from shimmy_ros.core.text import plural
 from shimmy_ros.tools.common import EXIT_DIVERGED, Parser, run_tool, warner
 
 PROG = 'shimmy_resimulate'
@@ -66,7 +67,7 @@ def _resimulate(args) -> int:
                                  args.runway_csv, stats)
     diverged = stats['diverged_at_s']
     status = 'ok' if diverged is None else f'diverged at t = {diverged:.3f} s'
-    print(f'wrote {path}: {published} periods re-simulated from {args.run}, {status}')
+    print(f'wrote {path}: {plural(published, "period")} re-simulated from {args.run}, {status}')
     return 0 if diverged is None else EXIT_DIVERGED
 
 

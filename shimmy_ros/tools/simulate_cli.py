@@ -23,6 +23,7 @@ from shimmy_ros.core.run.closed_loop import LockstepLoop
 from shimmy_ros.core.run.replay import check_setting, offline_topics, run_metadata, RunEngine
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
+from shimmy_ros.core.text import plural
 from shimmy_ros.tools.common import (
     EXIT_DIVERGED, EXIT_REFUSED, number, numbers, Parser, run_tool, say)
 
@@ -229,7 +230,7 @@ def _simulate(args) -> int:
         cv = closed_loop.critical_velocity(params, closed_loop.DamperLoop(args.damper_gain,
                                                                           delay))
         closed = f'; with the damper (loop delay {delay * 1e3:g} ms) {cv.describe()}'
-    print(f'wrote {writer.path}: {published} periods at {args.rate:g} Hz, '
+    print(f'wrote {writer.path}: {plural(published, "period")} at {args.rate:g} Hz, '
           f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}'
           + closed)
     return EXIT_DIVERGED if session.diverged else 0

@@ -13,6 +13,7 @@ import time
 
 from shimmy_ros import __version__
 from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.core.text import plural
 from shimmy_ros.tools.common import Parser, run_tool, say
 
 EPILOG = """examples:
@@ -75,8 +76,8 @@ def _plan(spec, chunk_size, execution) -> str:
     size = chunk_size or execution.auto_chunk_size(spec)
     n = len(execution.chunk_ranges(spec.samples, size))
     cost = spec.cost_s() * spec.samples
-    return (f'  {n} chunks of up to {size} samples; estimated {cost:.0f} s of computing '
-            f'(one core)')
+    return (f'  {plural(n, "chunk")} of up to {plural(size, "sample")}; estimated '
+            f'{cost:.0f} s of computing (one core)')
 
 
 def main(argv=None) -> int:
@@ -122,9 +123,11 @@ def _print_summary(summary: dict, results_path: Path) -> None:
     t = summary['timings']
     ch = summary['chunks']
     rate = f', {t["samples_per_s"]:.0f} samples/s' if t.get('samples_per_s') else ''
-    print(f'wrote {results_path}: {summary["samples"]} samples ({ch["computed"]} chunks '
-          f'computed, {ch["reused"]} reused) in {t["total_s"]:.1f} s{rate}, '
-          f'{summary["executor"]["kind"]} with {summary["executor"]["workers"]} worker(s)')
+    print(f'wrote {results_path}: {plural(summary["samples"], "sample")} '
+          f'({plural(ch["computed"], "chunk")} computed, {ch["reused"]} reused) in '
+          f'{t["total_s"]:.1f} s{rate}, '
+          f'{summary["executor"]["kind"]} with '
+          f'{plural(summary["executor"]["workers"], "worker")}')
     crit = summary.get('critical_velocity')
     if crit and 'median_m_s' in crit:
         print(f'critical velocity: median {crit["median_m_s"] * 3.6:.2f} km/h, range '

@@ -355,22 +355,75 @@ def figure_closed_loop(params: GearParameters, path: Path, loop,
     _save(fig, path)
 
 
+def run_label(series) -> str:
+    """A run's legend: its file, gear, runway and mode (from its metadata)."""
+    from shimmy_ros.core.text import MODE_NAMES, runway_phrase
+    meta = series.meta or {}
+    parts = []
+    gear = meta.get('gear_file')
+    if isinstance(gear, str) and gear:
+        parts.append(Path(gear).stem)
+    runway = meta.get('runway_profile')
+    if isinstance(runway, dict):
+        parts.append(runway_phrase(runway).split(' ', 1)[1])        # without the article
+    mode = meta.get('mode')
+    if isinstance(mode, str):
+        parts.append(MODE_NAMES.get(mode, mode))
+    if isinstance(meta.get('damper'), dict):
+        parts.append(f'damper K = {meta["damper"].get("gain_nm_s_per_rad", "?")} N m s/rad')
+    return series.name + (f' ({", ".join(parts)})' if parts else '')
+
+
+def run_critical_speed(series):
+    """(critical speed m/s or None, 'open loop' | 'closed loop') of a run's gear and loop.
+
+    The run's recorded gear parameters; with a damper recorded (shimmy_simulate --damper),
+    the closed-loop critical speed with its loop delay. None when the metadata cannot say.
+    """
+    from shimmy_ros.core.errors import ShimmyError
+    from shimmy_ros.core.physics.parameters import from_recorded
+    meta = series.meta or {}
+    try:
+        params = from_recorded(meta['gear_parameters'])
+        damper = meta.get('damper')
+        if isinstance(damper, dict):
+            from shimmy_ros.core.analysis import closed_loop
+            node = meta['node_parameters']
+            delay = closed_loop.settings_delay_s(node, node['actuator.command_answers'])
+            cv = closed_loop.critical_velocity(params, closed_loop.DamperLoop(
+                float(damper['gain_nm_s_per_rad']), delay))
+            return getattr(cv, 'speed_m_s', None), 'closed loop'
+        return stability.critical_velocity(params).speed_m_s, 'open loop'
+    except (KeyError, TypeError, ValueError, ShimmyError):
+        return None, 'open loop'
+
+
 def write_run_plots(series, directory: Path) -> List[Path]:
     """Write PNG plots of runs (run_report.RunSeries, overlaid).
 
     Time histories (psi, the actuator's commanded and applied moment when the run has
-    them, speed), the envelope against speed, the spectrum of psi.
+    them, speed, with each run's critical speed), the envelope against speed (with the
+    critical speeds), the spectrum of psi. Each run is named by :func:`run_label`.
     """
     from shimmy_ros.core.analysis.run_report import envelope, spectrum
     plt = _plt()
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     rig = any(s.command_nm.size or s.applied_nm.size for s in series)
+    labels = [run_label(s) for s in series]
+    criticals = {}
+    for label, s in zip(labels, series):
+        speed, loop = run_critical_speed(s)
+        if speed is not None:
+            criticals.setdefault((round(speed, 6), loop), []).append(label)
     fig, axes = plt.subplots(3 if rig else 2, 1, figsize=(9, 8 if rig else 6), sharex=True)
     ax1, ax2 = axes[0], axes[-1]
-    for s in series:
-        ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=s.name)
-        ax2.plot(s.time_s, s.speed_m_s * 3.6, label=s.name)
+    for (speed, loop), _ in sorted(criticals.items()):
+        ax2.axhline(speed * 3.6, color='k', lw=0.8, ls=':',
+                    label=f'critical speed, {loop}: {speed * 3.6:.1f} km/h')
+    for label, s in zip(labels, series):
+        ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=label)
+        ax2.plot(s.time_s, s.speed_m_s * 3.6, label=label)
         if rig and s.command_nm.size:
             axes[1].step(s.command_time_s, s.command_nm, where='post', lw=0.7,
                          label=f'{s.name}: commanded')
@@ -388,19 +441,22 @@ def write_run_plots(series, directory: Path) -> List[Path]:
     written = [_save(fig, directory / 'time_histories.png', 110)]
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for s in series:
+    for (speed, loop), _ in sorted(criticals.items()):
+        ax.axvline(speed * 3.6, color='k', lw=0.8, ls=':',
+                   label=f'critical speed, {loop}: {speed * 3.6:.1f} km/h')
+    for label, s in zip(labels, series):
         te, ye = envelope(s.time_s, s.psi_rad)
         if ye.size:
             ax.semilogy(np.interp(te, s.time_s, s.speed_m_s) * 3.6, np.degrees(ye), '.',
-                        ms=2, label=s.name)
+                        ms=2, label=label)
     _decorate(ax, 'speed (km/h)', 'envelope of |psi| (deg)', 'Shimmy envelope against speed')
     written.append(_save(fig, directory / 'envelope_vs_speed.png', 110))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for s in series:
+    for label, s in zip(labels, series):
         f, a = spectrum(s)
         if f.size:
-            ax.semilogy(f, np.degrees(a) + 1e-30, lw=0.8, label=s.name)
+            ax.semilogy(f, np.degrees(a) + 1e-30, lw=0.8, label=label)
     ax.set_xlim(0, 50)
     _decorate(ax, 'frequency (Hz)', 'amplitude of psi (deg)', 'Spectrum of the shimmy angle')
     written.append(_save(fig, directory / 'spectrum.png', 110))

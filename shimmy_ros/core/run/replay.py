@@ -42,6 +42,7 @@ from shimmy_ros.core.physics.parameters import apply_overrides, from_recorded, G
 from shimmy_ros.core.progress import Progress
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
+from shimmy_ros.core.text import plural
 
 #: Topic names of an offline run (the node's, in the root namespace).
 OFFLINE_TOPICS = {'gear_states': '/gear_states', 'tire_wrench': '/tire_wrench',
@@ -639,7 +640,8 @@ def resimulate(run: RunFile, out_path: Path, overrides: Sequence[str] = (),
     if engine.ran >= bound and engine.stamp_ns() < until_ns and not session.diverged:
         raise RunFileError(f'{run.path}: its last state is logged at {until_ns} ns, beyond '
                            f'what its {bound} states and inputs can cover: the log times are '
-                           f'damaged (the {published} periods re-simulated are in {out_path})')
+                           f'damaged (the {plural(published, "period")} re-simulated are in '
+                           f'{out_path})')
     if stats is not None:
         stats['rejections'] = dict(session.rejections)
         stats['periods'] = engine.ran
