@@ -58,7 +58,7 @@ def test_colcon_build_installs_an_executable_that_ros2_run_finds_and_starts(tmp_
         if proc.poll() is None:
             proc.kill()
     assert 'critical velocity 16.944 m/s = 61.00 km/h' in text   # the shipped gear's V_c
-    assert 'empty compile cache' not in text      # colcon build compiled the model ahead
+    assert 'compiling it now' not in text         # colcon build compiled the model ahead
     assert str(prefix / 'share' / 'shimmy_ros' / 'config') in _bash(
         tmp_path, f'{sys.executable} -c "from shimmy_ros.core.physics.parameters import '
                   f'default_parameter_file as f; print(f())"', timeout=60).stdout

@@ -76,14 +76,15 @@ def test_offline_runs_are_byte_reproducible(tmp_path):
     profile = tmp_path / 'runway.csv'
     profile.write_text('distance_m,elevation_m\n0,0\n30,0.01\n60,0\n')
     outputs = []
-    for name in ('a.mcap', 'b.mcap'):
+    for name in ('a', 'b'):        # one file name: the rosbag2 record names its file
+        (tmp_path / name).mkdir()
         args = ['--ramp', '5:2:25', '--duration', '4', '--runway', f'csv:{profile}',
-                '-o', str(tmp_path / name), '--quiet']
+                '-o', str(tmp_path / name / 'run.mcap'), '--quiet']
         assert simulate_cli.main(args) == 0
-        outputs.append((tmp_path / name).read_bytes())
+        outputs.append((tmp_path / name / 'run.mcap').read_bytes())
     assert outputs[0] == outputs[1]
-    run = read_run(tmp_path / 'a.mcap')
-    with open(tmp_path / 'a.mcap', 'rb') as handle:
+    run = read_run(tmp_path / 'a' / 'run.mcap')
+    with open(tmp_path / 'a' / 'run.mcap', 'rb') as handle:
         chunks = make_reader(handle).get_summary().chunk_indexes
     # chunks close on simulated time: one a second of simulated time (4 s at 1 kHz)
     assert len(chunks) in (4, 5)
@@ -92,9 +93,12 @@ def test_offline_runs_are_byte_reproducible(tmp_path):
 
 
 def test_block_engine_equals_the_period_loop(tmp_path, recorded):
-    by_period = make_run(tmp_path / 'loop.mcap', by_period=True)
+    # (the same file names: the rosbag2 record names its file)
+    by_period = make_run(tmp_path / recorded.name, by_period=True)
     assert by_period.read_bytes() == recorded.read_bytes()
-    fives = [make_run(tmp_path / f'{k}.mcap', seconds=0.8, rate_hz=100.0, by_period=k == 'a',
+    for k in ('a', 'b'):
+        (tmp_path / k).mkdir()
+    fives = [make_run(tmp_path / k / 'five.mcap', seconds=0.8, rate_hz=100.0, by_period=k == 'a',
                       node_changes={'model_step_s': 0.002, 'velocity_source': 'ramp',
                                     'velocity.ramp_start_m_s': 10.0})
              for k in ('a', 'b')]
