@@ -116,3 +116,32 @@ def test_report_plots_name_their_runs_and_draw_the_critical_speed(tmp_path, monk
     vline = next(ln for ln in envelope.axes[0].get_lines() if ln.get_label() == kmh)
     assert vline.get_xdata()[0] == pytest.approx(speed * 3.6)
     assert math.isfinite(speed)
+
+
+def test_a_timebase_event_is_logged_at_the_stamp_it_describes_and_replayed(tmp_path):
+    """A hold of 3 s after 0.5 s of a 200 Hz run, as the node records it.
+
+    The timebase event is logged at the stamp of the first period after the hold; a replay
+    still applies it at 0.5 s of simulated time and repeats the recording.
+    """
+    from runfiles import EPOCH_NS, LIBRARY, make_run
+    from shimmy_ros.core.formats.mcap_io import read_run
+    from shimmy_ros.core.run import replay
+    shift = 3_000_000_000
+    after = EPOCH_NS + shift + 505_000_000          # the first period stamped after the hold
+    event = LIBRARY.codec(msgs.STRING).encode(msgs.event(
+        'timebase', epoch_ns=EPOCH_NS + shift, sim_time_s=0.5))
+    inputs = [replay.TimedInput(EPOCH_NS + 500_000_000, 1, 'events', event, written_ns=after)]
+    path = make_run(tmp_path / 'held.mcap', seconds=2.0, inputs=inputs)
+    run = read_run(path)
+    stamps = [t for t, _ in run.channels['/gear_states'].messages]
+    assert stamps[99] == EPOCH_NS + 500_000_000 and stamps[100] == after
+    events = run.channels['/gear_sim/events'].messages
+    assert [t for t, data in events if data == event] == [after]
+    due = replay.recorded_inputs(run, run.run_metadata['topics'], run.run_metadata['epoch_ns'])
+    held = next(item for item in due if item.data == event)
+    assert (held.log_ns, held.write_ns) == (EPOCH_NS + 500_000_000, after)
+    out, _ = replay.resimulate(run, tmp_path / 'again.mcap', progress=False)
+    again = read_run(out)
+    for topic in ('/gear_states', '/tire_wrench', '/gear_sim/events'):
+        assert again.channels[topic].messages == run.channels[topic].messages

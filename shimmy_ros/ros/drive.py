@@ -308,15 +308,20 @@ class Drive:
                     skipped_periods=shift.periods)
 
     def _announce_timebase(self) -> None:
-        """Tell a replay that stamps moved against simulated time (held or skipped periods)."""
+        """Tell a replay that stamps moved against simulated time (held or skipped periods).
+
+        The event is logged at the stamp it describes: that of the period about to run, the
+        first in the new time base (a replay applies it at the simulated time it records,
+        see replay.recorded_inputs).
+        """
         self._timebase_dirty = False
         sim_ns = int(round(self.session.sim.time_s * 1e9))
-        epoch = self.stamp_ns(self.pacer.index + 1) - (sim_ns + self.period_ns)
+        first = self.stamp_ns(self.pacer.index + 1)
+        epoch = first - (sim_ns + self.period_ns)
         if epoch == self._announced_epoch:
             return
-        old = self._announced_epoch
         self._announced_epoch = epoch
-        self._event('timebase', log_ns=None if old is None else old + sim_ns, epoch_ns=epoch)
+        self._event('timebase', log_ns=first, epoch_ns=epoch)
 
     def _on_divergence(self) -> None:
         if self._divergence_logged:

@@ -75,6 +75,14 @@ class TimedInput:
     order: int
     key: str = dataclasses.field(compare=False)      # 'velocity' | 'runway_profile' | 'events'
     data: bytes = dataclasses.field(compare=False)
+    #: The log time it is written at, when not ``log_ns`` (a timebase event: due at the
+    #: simulated time it records, logged at the stamp it describes; see recorded_inputs)
+    written_ns: Optional[int] = dataclasses.field(default=None, compare=False)
+
+    @property
+    def write_ns(self) -> int:
+        """The log time to record it at."""
+        return self.log_ns if self.written_ns is None else self.written_ns
 
 
 def offline_topics(session: GearSession) -> Dict[str, str]:
@@ -139,7 +147,7 @@ class RunEngine:
 
     def apply(self, item: TimedInput) -> None:
         """Apply one recorded input; rejected ones are counted, as in the node."""
-        self.write(item.key, item.log_ns, item.data)
+        self.write(item.key, item.write_ns, item.data)
         s = self.session
         try:
             if item.key == 'velocity':
@@ -223,7 +231,7 @@ class RunEngine:
                 break
         self.ran = done
         for item in pending[i:]:             # inputs after the last period: kept in the file
-            self.write(item.key, item.log_ns, item.data)
+            self.write(item.key, item.write_ns, item.data)
         return published
 
     def _periods_before(self, log_ns: int, limit: int) -> int:
@@ -320,7 +328,7 @@ class RunEngine:
             if self._clock:
                 self.write('clock', stamp, self._codec['clock'].encode(msgs.clock(stamp)))
         for item in pending[i:]:
-            self.write(item.key, item.log_ns, item.data)
+            self.write(item.key, item.write_ns, item.data)
         return published
 
 
@@ -578,8 +586,17 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
     return session, dict(meta, node_parameters=node)
 
 
-def recorded_inputs(run: RunFile, topics: Dict[str, str]) -> List[TimedInput]:
-    """The inputs of a recording (velocity, runway profile, events), in recorded order."""
+def recorded_inputs(run: RunFile, topics: Dict[str, str],
+                    epoch_ns: Optional[int] = None) -> List[TimedInput]:
+    """The inputs of a recording (velocity, runway profile, events), in recorded order.
+
+    With the run's ``epoch_ns``, each ``timebase`` event comes due at the simulated time it
+    records (``sim_time_s``) in the time base before it: the node logs the event at the
+    stamp of the first period it describes, in the new time base, while a replay stamps
+    with the base it has until it applies the event. Files whose events were logged in the
+    old base come due at the same time; an event without a usable ``sim_time_s`` keeps its
+    log time.
+    """
     items = []
     for key in INPUT_KEYS:
         name = topics.get(key)
@@ -588,7 +605,29 @@ def recorded_inputs(run: RunFile, topics: Dict[str, str]) -> List[TimedInput]:
         channel = run.channels[name]
         for (log_ns, data), seq in zip(channel.messages, channel.sequences):
             items.append(TimedInput(log_ns, seq, key, data))
-    return sorted(items)
+    items.sort()
+    if epoch_ns is None:
+        return items
+    codec = MessageLibrary().codec(msgs.STRING)
+    epoch = int(epoch_ns)
+    due = []
+    for item in items:
+        event = None
+        if item.key == 'events':
+            try:
+                event = json.loads(codec.decode(item.data)['data'])
+            except (ShimmyError, ValueError, RecursionError, TypeError, KeyError):
+                event = None
+        if isinstance(event, dict) and event.get('event') == 'timebase':
+            sim, new = event.get('sim_time_s'), event.get('epoch_ns')
+            if isinstance(sim, float) and math.isfinite(sim) and sim >= 0.0 and \
+                    isinstance(new, int) and not isinstance(new, bool):
+                at = epoch + int(round(sim * 1e9))
+                if at != item.log_ns:
+                    item = TimedInput(at, item.order, item.key, item.data, item.log_ns)
+                epoch = new
+        due.append(item)
+    return sorted(due)
 
 
 def replay_bounds(run: RunFile, topics: Dict[str, str]) -> Tuple[int, int]:
@@ -633,7 +672,8 @@ def resimulate(run: RunFile, out_path: Path, overrides: Sequence[str] = (),
                            library)
         span = max(0, until_ns - engine.stamp_ns()) * 1e-9
         bar = Progress.simulated(span, 'resimulating', progress)
-        published = engine.run(bound, recorded_inputs(run, topics), bar, until_ns=until_ns)
+        published = engine.run(bound, recorded_inputs(run, topics, meta['epoch_ns']), bar,
+                               until_ns=until_ns)
         bar.close(session.sim.time_s)
     finally:
         writer.close()
