@@ -100,6 +100,7 @@ def test_cold_start_loses_no_velocity_message_sent_when_the_topic_appears(tmp_pa
     log = node.log()
     assert 'holds no compiled period step for this CPU: compiling it now, about' in log, log
     assert 'compiled in' in log, log
+    assert 'is compiled in a background process, about' in log, log
 
 
 class _FakeTaker:

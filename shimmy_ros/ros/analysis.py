@@ -34,8 +34,10 @@ class BackgroundAnalysis:
         if precompile.cache_warm(('stability analysis',)):
             self._start_thread()
             return
-        self.log.info('the stability analysis (critical velocity, verdict) is compiled in a '
-                      'background process; diagnostics report it when it is ready')
+        estimate = precompile.compile_estimate_s(('stability analysis',))
+        self.log.info(f'the stability analysis (critical velocity, verdict) is compiled in a '
+                      f'background process, about {estimate:.0f} s on this machine; the '
+                      f'simulation runs meanwhile and diagnostics report it when it is ready')
         self._compiler = subprocess.Popen(
             [sys.executable, '-m', 'shimmy_ros.core.precompile', '--quiet', '--skip',
              'period step', 'offline integrator'],
