@@ -408,22 +408,65 @@ def figure_onset_against_delay(params: GearParameters, path: Path, loop,
     _save(fig, path)
 
 
+def run_label(series) -> str:
+    """A run's legend: its file, gear, runway and mode (from its metadata)."""
+    from shimmy_ros.core.text import MODE_NAMES, runway_phrase
+    meta = series.meta or {}
+    parts = []
+    gear = meta.get('gear_file')
+    if isinstance(gear, str) and gear:
+        parts.append(Path(gear).stem)
+    runway = meta.get('runway_profile')
+    if isinstance(runway, dict):
+        parts.append(runway_phrase(runway).split(' ', 1)[1])        # without the article
+    mode = meta.get('mode')
+    if isinstance(mode, str):
+        parts.append(MODE_NAMES.get(mode, mode))
+    if isinstance(meta.get('damper'), dict):
+        parts.append(f'damper K = {meta["damper"].get("gain_nm_s_per_rad", "?")} N m s/rad')
+    return series.name + (f' ({", ".join(parts)})' if parts else '')
+
+
+def run_critical_speed(series):
+    """(critical speed m/s or None, 'open loop' | 'closed loop') of a run's gear and loop.
+
+    The analysis shimmy_report gives the run (:func:`run_report.linear_analysis`: the
+    recorded gear, closed loop when the run's controller closed it). None when the metadata
+    cannot say.
+    """
+    from shimmy_ros.core.analysis.run_report import linear_analysis
+    linear = linear_analysis(series.meta or {})
+    if linear is None:
+        return None, 'open loop'
+    return linear.critical_velocity().speed_m_s, 'closed loop' if linear.closed else 'open loop'
+
+
 def write_run_plots(series, directory: Path) -> List[Path]:
     """Write PNG plots of runs (run_report.RunSeries, overlaid).
 
     Time histories (psi, the actuator's commanded and applied moment when the run has
-    them, speed), the envelope against speed, the spectrum of psi.
+    them, speed, with each run's critical speed), the envelope against speed (with the
+    critical speeds), the spectrum of psi. Each run is named by :func:`run_label`.
     """
     from shimmy_ros.core.analysis.run_report import envelope, spectrum
     plt = _plt()
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     rig = any(s.command_nm.size or s.applied_nm.size for s in series)
+    labels = [run_label(s) for s in series]
+    criticals = {}
+    for label, s in zip(labels, series):
+        speed, loop = run_critical_speed(s)
+        if speed is not None:
+            criticals.setdefault((round(speed, 6), loop), []).append(label)
     fig, axes = plt.subplots(3 if rig else 2, 1, figsize=(9, 8 if rig else 6), sharex=True)
     ax1, ax2 = axes[0], axes[-1]
-    for s in series:
-        ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=s.name)
-        ax2.plot(s.time_s, s.speed_m_s * 3.6, label=s.name)
+    for (speed, loop), _ in sorted(criticals.items()):
+        ax2.axhline(speed * 3.6, color='k', lw=0.8, ls=':',
+                    label=f'critical speed, {loop}: {speed * 3.6:.1f} km/h')
+    for label, s in zip(labels, series):
+        ax1.plot(s.time_s, np.degrees(s.psi_rad), lw=0.7, label=label)
+        ax2.plot(s.time_s, s.speed_m_s * 3.6, label=label)
         if rig and s.command_nm.size:
             axes[1].step(s.command_time_s, s.command_nm, where='post', lw=0.7,
                          label=f'{s.name}: commanded')
@@ -441,19 +484,22 @@ def write_run_plots(series, directory: Path) -> List[Path]:
     written = [_save(fig, directory / 'time_histories.png', 110)]
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for s in series:
+    for (speed, loop), _ in sorted(criticals.items()):
+        ax.axvline(speed * 3.6, color='k', lw=0.8, ls=':',
+                   label=f'critical speed, {loop}: {speed * 3.6:.1f} km/h')
+    for label, s in zip(labels, series):
         te, ye = envelope(s.time_s, s.psi_rad)
         if ye.size:
             ax.semilogy(np.interp(te, s.time_s, s.speed_m_s) * 3.6, np.degrees(ye), '.',
-                        ms=2, label=s.name)
+                        ms=2, label=label)
     _decorate(ax, 'speed (km/h)', 'envelope of |psi| (deg)', 'Shimmy envelope against speed')
     written.append(_save(fig, directory / 'envelope_vs_speed.png', 110))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for s in series:
+    for label, s in zip(labels, series):
         f, a = spectrum(s)
         if f.size:
-            ax.semilogy(f, np.degrees(a) + 1e-30, lw=0.8, label=s.name)
+            ax.semilogy(f, np.degrees(a) + 1e-30, lw=0.8, label=label)
     ax.set_xlim(0, 50)
     _decorate(ax, 'frequency (Hz)', 'amplitude of psi (deg)', 'Spectrum of the shimmy angle')
     written.append(_save(fig, directory / 'spectrum.png', 110))
