@@ -66,7 +66,8 @@ def test_every_refused_parameter_change_is_counted_by_kind_and_logged(run):
     for kind in expected:                            # the first of each kind, at once
         assert f'({kind})' in log or log.count('rejected parameter change') >= len(expected)
     assert log.count('rejected parameter change') >= len(expected)
-    assert 'Invalid access to undeclared parameter' in log
+    assert 'gear_sim has no parameter velocity.constant (did you mean ' \
+        'velocity.constant_m_s?)' in log
     assert 'use_sim_time chooses the time mode at start-up' in log
 
 

@@ -26,7 +26,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from shimmy_ros import __version__
 from shimmy_ros.core import precompile
-from shimmy_ros.core.errors import InputError, ShimmyError
+from shimmy_ros.core.errors import brief, capped, InputError, ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import profile_from_cdr, speed_from_cdr
@@ -274,6 +274,9 @@ class GearSimNode(Drive, Node):
                 'use_sim_time chooses the time mode at start-up; restart the node to change '
                 'it'))
         else:
+            result = (node_params.undeclared_refusal(self, 'gear_sim', parameter_list)
+                      or node_params.gear_value_refusal(parameter_list))
+        if result is None:
             try:
                 result = super().set_parameters_atomically(parameter_list)
             except ParameterNotDeclaredException as exc:
@@ -284,9 +287,10 @@ class GearSimNode(Drive, Node):
             kind = ('parameter_invalid' if culprit is None else
                     node_params.rejection_kind(self, culprit, result.reason))
             self.session.reject(InputError(result.reason, kind))
-            names = ', '.join(f'{p.name} = {p.value!r}' for p in parameter_list)
+            names = ', '.join(f'{brief(p.name, 80)} = {brief(p.value)}'
+                              for p in parameter_list[:4])
             self.rejection_log.rejected('parameter change', kind,
-                                        f'{names}: {result.reason}'[:300])
+                                        capped(f'{names}: {result.reason}'))
         return result
 
     def _convert_parameters(self, parameters):

@@ -15,13 +15,14 @@ names the parameter, the value and what is allowed (:class:`StartupError`).
 import math
 from typing import Any, Dict, Optional
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import (
     InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
 from rclpy.parameter import Parameter
 
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.physics.parameters import field_info, field_names
+from shimmy_ros.core.physics.parameters import check_value, field_info, field_names
 from shimmy_ros.core.run.settings import NODE_PARAMS
 
 #: Names rclpy itself declares, and the prefix of its QoS override parameters.
@@ -139,8 +140,36 @@ def declare_gear_params(node, defaults: Dict[str, Any]) -> Dict[str, Any]:
             name=f'gear.{name}', read_only=False,
             description=f'{info["description"]} [{info["unit"]}], symbol {info["symbol"]}, '
                         f'eq {info["equations"]}; must be {must}')
+        if info['accepted'] is not None:       # the range the model is analysed over
+            lo, hi = info['accepted']
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                         to_value=float(hi), step=0.0)]
+        override = node._parameter_overrides.get(f'gear.{name}')
+        if override is not None and isinstance(override.value, (int, float)):
+            try:            # the gear's own line (what is physical) before rclpy's range line
+                check_value(name, override.value)
+            except ShimmyError as exc:
+                raise StartupError(f'parameter gear.{name}: {exc}') from None
         values[name] = _declare(node, f'gear.{name}', defaults[name], d)
     return values
+
+
+def gear_value_refusal(parameter_list) -> Optional[SetParametersResult]:
+    """A refusal of the first numeric ``gear.*`` value the gear does not accept, else None.
+
+    Checked before rclpy's descriptor checks, so that the line says what is physical (the
+    constraint and the range the model is analysed over), not only the range.
+    """
+    for parameter in parameter_list:
+        name = parameter.name[len('gear.'):] if parameter.name.startswith('gear.') else None
+        if name not in field_names() or isinstance(parameter.value, bool) or \
+                not isinstance(parameter.value, (int, float)):
+            continue
+        try:
+            check_value(name, parameter.value)
+        except ShimmyError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+    return None
 
 
 def ignored_overrides(node) -> Dict[str, Any]:
@@ -165,6 +194,22 @@ def closest_name(node, name: str) -> Optional[str]:
     names = [n for n in node._parameters if n not in ROS_OWN]
     found = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
     return found[0] if found else None
+
+
+def undeclared_refusal(node, program: str, parameter_list) -> Optional[SetParametersResult]:
+    """A refusal naming the first undeclared parameter of a set, with the closest name.
+
+    rclpy's own answer is ``Invalid access to undeclared parameter(s): []``; this says which
+    name and what was probably meant, at run time as at start-up. None when all are declared.
+    """
+    for parameter in parameter_list:
+        if not node.has_parameter(parameter.name):
+            name = parameter.name if len(parameter.name) <= 80 else parameter.name[:77] + '...'
+            near = closest_name(node, parameter.name[:200])
+            hint = f' (did you mean {near}?)' if near else ''
+            return SetParametersResult(successful=False,
+                                       reason=f'{program} has no parameter {name}{hint}')
+    return None
 
 
 def rejection_kind(node, parameter: Parameter, reason: str) -> str:

@@ -55,13 +55,35 @@ PRE_TIRE_LAW_MEANING = {
 }
 
 
+#: How far beyond its plausible light-aircraft range a parameter is still accepted: a factor
+#: of 1000 either way spans every nose gear from a model aircraft to an airliner, and keeps
+#: every derived quantity of the model (:func:`derived_rates`) inside what the eigenvalue
+#: analysis resolves (see :data:`MAX_RATE`).
+ACCEPTED_FACTOR = 1e3
+
+
+def _accepted(constraint: str, plausible: Optional[Tuple[float, float]],
+              accepted: Optional[Tuple[float, float]]) -> Optional[Tuple[float, float]]:
+    """The closed interval of values accepted for a numeric parameter (None: not numeric)."""
+    if accepted is not None or constraint in (SWITCH, CHOICE):
+        return accepted
+    lo, hi = plausible
+    upper = hi * ACCEPTED_FACTOR
+    if constraint == POSITIVE:
+        return (lo / ACCEPTED_FACTOR, upper)
+    if constraint == NON_NEGATIVE:
+        return (0.0, upper)
+    raise ValueError(f'no accepted range for constraint {constraint!r}')   # a coding error
+
+
 def _field(symbol: str, unit: str, equations: str, constraint: str,
            description: str, plausible: Optional[Tuple[float, float]] = None,
-           choices: Optional[Tuple[str, ...]] = None):
+           choices: Optional[Tuple[str, ...]] = None,
+           accepted: Optional[Tuple[float, float]] = None):
     return dataclasses.field(metadata={
         'symbol': symbol, 'unit': unit, 'equations': equations,
         'constraint': constraint, 'description': description, 'plausible': plausible,
-        'choices': choices})
+        'choices': choices, 'accepted': _accepted(constraint, plausible, accepted)})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +95,8 @@ class GearParameters:
         'maximum take-off mass of the aircraft', (700.0, 1500.0))
     nose_gear_load_fraction: float = _field(
         '-', '1', 'section 2', FRACTION,
-        'share of the take-off weight carried by the nose gear (paper: 20 %)', (0.2, 0.2))
+        'share of the take-off weight carried by the nose gear (paper: 20 %)', (0.2, 0.2),
+        accepted=(1e-3, 1.0))
     unsprung_mass_kg: float = _field(
         'M_u', 'kg', '(14)', POSITIVE, 'wheel, tire and fork mass', (5.0, 20.0))
     wheel_radius_m: float = _field(
@@ -96,7 +119,7 @@ class GearParameters:
         (0.02, 0.10))
     rake_angle_rad: float = _field(
         'tau', 'rad', '(8), (10)-(14)', RAKE, 'strut rake angle',
-        (math.radians(5.0), math.radians(15.0)))
+        (math.radians(5.0), math.radians(15.0)), accepted=(0.0, math.radians(80.0)))
     gear_length_m: float = _field(
         'l_g', 'm', '(12), (18)', POSITIVE, 'landing gear length (attachment to axle)',
         (0.4, 1.0))
@@ -129,13 +152,15 @@ class GearParameters:
         'polar moment of inertia of the tire', (0.04, 0.2))
     tire_c1_n_per_rad: float = _field(
         'c_1', 'N/rad', '(9), (10)', FINITE,
-        'load-independent part of the cornering stiffness K_1 = c_1 + c_2 F_z0')
+        'load-independent part of the cornering stiffness K_1 = c_1 + c_2 F_z0',
+        accepted=(-1e8, 1e8))
     tire_c2_per_rad: float = _field(
         'c_2', '1/rad', '(9), (10)', NON_NEGATIVE,
         'cornering stiffness per unit vertical load', (8.0, 20.0))
     tire_c3_n_per_rad3: float = _field(
         'c_3', 'N/rad^3', '(9), (10)', NON_POSITIVE,
-        'cubic lateral force coefficient K_3 (negative: the force saturates)')
+        'cubic lateral force coefficient K_3 (negative: the force saturates)',
+        accepted=(-1e12, 0.0))
     gyroscopic_tilting: bool = _field(
         'M_z,psi', '-', '(5) -> (12), (14)', SWITCH,
         'gyroscopic couple of the wheel tilting at psi_dot (I_pw v/R psi_dot)')
@@ -154,15 +179,15 @@ class GearParameters:
     tire_friction_coefficient: float = _field(
         'mu', '1', '(10) magic_formula', POSITIVE,
         'tire-runway friction coefficient: the lateral force never exceeds mu F_z',
-        (0.1, 1.0))
+        (0.1, 1.0), accepted=(1e-3, 10.0))
     tire_shape_factor: float = _field(
         'C', '1', '(10) magic_formula', SHAPE,
         'Magic Formula shape factor: peak at B alpha = tan(pi / 2C), no reversal for C < 2',
-        (1.0, 1.6))
+        (1.0, 1.6), accepted=(1e-3, 1.999))
     torsional_freeplay_rad: float = _field(
         'f', 'rad', '(8)', NON_NEGATIVE,
         'torsional freeplay half-angle: the spring K_psi acts on a dead band of +/- f',
-        (0.0, math.radians(2.0)))
+        (0.0, math.radians(2.0)), accepted=(0.0, math.radians(45.0)))
     torsional_freeplay_smoothing_rad: float = _field(
         'w_f', 'rad', '(8)', POSITIVE,
         'width over which the freeplay dead band is rounded (smooth for the integrator)',
@@ -179,6 +204,7 @@ class GearParameters:
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _check_value(f, getattr(self, f.name))
+        check_derived(self)
 
     # Derived quantities -------------------------------------------------------------
 
@@ -284,6 +310,108 @@ def _check_value(f: dataclasses.Field, value: Any) -> None:
     if not ok:
         raise ParameterError(f'gear parameter {f.name!r} must be {constraint} '
                              f'({f.metadata["description"]}), got {value!r} {f.metadata["unit"]}')
+    lo, hi = f.metadata['accepted']
+    if not lo <= value <= hi:
+        raise ParameterError(f'gear parameter {f.name!r} must be in [{lo:g}, {hi:g}] '
+                             f'{f.metadata["unit"]} (the range the model is analysed over), '
+                             f'got {value!r}')
+
+
+#: Largest coefficient of the linearised model (an entry of the Jacobian of eqs (8)-(18),
+#: 1/s or 1/s^2) the analysis accepts: its eigenvalues then carry an absolute error of about
+#: 1e-16 x 1e12 = 1e-4 1/s, so the sign of a growth rate (the critical velocity) is resolved.
+MAX_RATE = 1e12
+#: The top speed the derived rates are checked at, m/s (the analysis' default range end).
+RATE_CHECK_SPEED_M_S = 150.0
+
+
+def derived_rates(p: 'GearParameters', speed_m_s: float = RATE_CHECK_SPEED_M_S
+                  ) -> List[Tuple[str, float, Tuple[str, ...]]]:
+    """The magnitudes of the linearised model's coefficients (the Jacobian's entries).
+
+    ``(what, |value|, parameters it comes from)`` for each term of eqs (8), (12), (14), (15)
+    and (18) linearised about straight rolling (model.jacobian), at ``speed_m_s`` for the
+    speed-dependent (gyroscopic and slip) terms. Pure Python: computed for every parameter
+    set before any compiled code sees it.
+    """
+    tau, r, e, b = p.rake_angle_rad, p.wheel_radius_m, p.caster_length_m, \
+        p.attachment_vertical_arm_m
+    v = abs(speed_m_s)
+    k1 = abs(p.cornering_stiffness_n_per_rad)
+    a_tau = p.attachment_lateral_arm_m * tau
+    g_tilt = (p.wheel_polar_inertia_kg_m2 / r) * v
+    g_vert = (p.tire_polar_inertia_kg_m2 / (b * r)) * v
+    strut = max(p.strut_stiffness_n_per_m, p.strut_damping_n_s_per_m)
+    tire_v = max(p.tire_vertical_stiffness_n_per_m, p.tire_vertical_damping_n_s_per_m)
+    friction = p.torsional_friction_moment_nm / p.torsional_friction_smoothing_rad_s
+    iz, ix, mu, ms, sigma = (p.yaw_inertia_kg_m2, p.bending_inertia_kg_m2,
+                             p.unsprung_mass_kg, p.sprung_mass_kg, p.relaxation_length_m)
+    yaw = ('yaw_inertia_kg_m2',)
+    bend = ('bending_inertia_kg_m2',)
+    tire = ('tire_c1_n_per_rad', 'tire_c2_per_rad', 'aircraft_mass_kg',
+            'nose_gear_load_fraction')
+    return [
+        ('K_psi / I_z (eq 8)', p.torsional_stiffness_nm_per_rad / iz,
+         ('torsional_stiffness_nm_per_rad',) + yaw),
+        ('(C_psi + M_f / w_r) / I_z (eq 8)', (p.torsional_damping_nm_s_per_rad + friction) / iz,
+         ('torsional_damping_nm_s_per_rad', 'torsional_friction_moment_nm',
+          'torsional_friction_smoothing_rad_s') + yaw),
+        ('K_1 (R tau + e) / I_z (eq 8)', k1 * (r * tau + e) / iz,
+         tire + ('wheel_radius_m', 'rake_angle_rad', 'caster_length_m') + yaw),
+        ('A tau (K_t + K_s) / I_z (eq 8)', a_tau * (tire_v + strut) / iz,
+         ('attachment_lateral_arm_m', 'rake_angle_rad', 'tire_vertical_stiffness_n_per_m',
+          'strut_stiffness_n_per_m') + yaw),
+        ('gyroscopic I_pw v / (R I_z) (eq 6, 8)', max(g_tilt, g_vert) / iz,
+         ('wheel_polar_inertia_kg_m2', 'tire_polar_inertia_kg_m2', 'wheel_radius_m',
+          'attachment_vertical_arm_m') + yaw),
+        ('K_delta / I_x (eq 12)', max(p.bending_stiffness_nm_per_rad,
+                                      p.bending_damping_nm_s_per_rad) / ix,
+         ('bending_stiffness_nm_per_rad', 'bending_damping_nm_s_per_rad') + bend),
+        ('l_g K_1 / I_x (eq 12)', p.gear_length_m * k1 / ix, ('gear_length_m',) + tire + bend),
+        ('gyroscopic I_pw v / (R I_x) (eq 5, 12)', max(g_tilt, g_vert) / ix,
+         ('wheel_polar_inertia_kg_m2', 'tire_polar_inertia_kg_m2', 'wheel_radius_m') + bend),
+        ('(K_t + K_s) / M_u (eq 14)', (tire_v + strut) * (1.0 + a_tau) / mu,
+         ('tire_vertical_stiffness_n_per_m', 'strut_stiffness_n_per_m', 'unsprung_mass_kg')),
+        ('I_pw v / (R B M_u) (eq 14)', g_tilt / (b * mu),
+         ('wheel_polar_inertia_kg_m2', 'wheel_radius_m', 'attachment_vertical_arm_m',
+          'unsprung_mass_kg')),
+        ('K_s / M_s (eq 15)', strut / ms,
+         ('strut_stiffness_n_per_m', 'strut_damping_n_s_per_m', 'aircraft_mass_kg',
+          'nose_gear_load_fraction')),
+        ('(v + a + l_g) / sigma (eq 18)', (v + p.contact_patch_length_m + p.gear_length_m)
+         / sigma, ('relaxation_length_m', 'contact_patch_length_m', 'gear_length_m')),
+    ]
+
+
+def check_derived(p: 'GearParameters') -> None:
+    """Refuse a parameter set whose linearised model the analysis cannot resolve.
+
+    Every coefficient of :func:`derived_rates` must be finite and at most :data:`MAX_RATE`;
+    the error names the coefficient, its value and the parameters it comes from.
+    """
+    for what, value, names in derived_rates(p):
+        if not (math.isfinite(value) and value <= MAX_RATE):
+            raise ParameterError(
+                f'the gear cannot be analysed: {what} is {value:.3g}, more than {MAX_RATE:g} '
+                f'(from {", ".join(names)})', 'parameter_invalid')
+
+
+def check_value(name: str, value: Any) -> None:
+    """Check one value of a gear parameter alone (type, constraint, accepted range).
+
+    An integer is taken for a numeric field, as :func:`from_mapping` does. Raises
+    ParameterError (the same line a whole parameter set with this value would give).
+    """
+    if is_numeric(name) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    for f in dataclasses.fields(GearParameters):
+        if f.name == name:
+            _check_value(f, value)
+
+
+def accepted_range(name: str) -> Optional[Tuple[float, float]]:
+    """The closed interval of values accepted for a numeric gear parameter (else None)."""
+    return field_info(name)['accepted']
 
 
 def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearParameters:
