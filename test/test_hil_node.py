@@ -273,7 +273,7 @@ def test_the_pair_runs_the_loop_in_real_time_and_both_report_it(tmp_path, run):
     assert node.stop() == 0
 
 
-def test_the_damper_answers_every_measurement_and_a_bad_one_with_zero(tmp_path):
+def test_the_damper_answers_every_good_measurement_and_a_bad_one_with_nothing(tmp_path):
     ns = f'/damper{int(time.monotonic() * 1000) % 100000}'
     damper = start_damper(tmp_path, ns, 'gain_nm_s_per_rad:=4.0', 'torque_limit_nm:=1.0')
     probe = Probe(ns)
@@ -294,22 +294,24 @@ def test_the_damper_answers_every_measurement_and_a_bad_one_with_zero(tmp_path):
             probe.spin_for(0.2)
         assert commands, 'the damper never answered'
         warm = len(commands)
-        rates = [0.1, -0.2, math.nan, 5.0]
+        rates = [0.1, -0.2, math.nan, 1e300, 5.0]       # NaN and absurd: not answered
         for k, rate in enumerate(rates):
             probe.publish_raw('imu', measurement(1_000_000 * (k + 1), rate))
-        probe.spin_until(lambda: len(commands) == warm + len(rates), what='four answers')
+        probe.spin_until(lambda: len(commands) == warm + 3, what='three answers')
+        probe.spin_for(0.3)
         got = [(msgs.stamp_to_ns(m['header']['stamp']), m['wrench']['torque']['z'])
                for _, m in commands[warm:]]
-        assert got == [(1_000_000, -0.4), (2_000_000, 0.8), (3_000_000, 0.0), (4_000_000, -1.0)]
+        assert got == [(1_000_000, -0.4), (2_000_000, 0.8), (5_000_000, -1.0)]
         assert all(m['header']['frame_id'] == msgs.STRUT_FRAME for _, m in commands)
         name = f'{ns}/shimmy_damper: damper'
-        probe.spin_until(lambda: any(s['name'] == name and values(s).get('rejected_total') == '1'
+        probe.spin_until(lambda: any(s['name'] == name and values(s).get('rejected_total') == '2'
                                      for _, m in probe.received['diagnostics']
                                      for s in m['status']), what='the rejection reported')
         last = [values(s) for _, m in probe.received['diagnostics'] for s in m['status']
                 if s['name'] == name][-1]
         assert last['rejected.measurement_non_finite'] == '1'
-        assert last['commands_published'] == str(warm + 4)
+        assert last['rejected.measurement_implausible'] == '1'
+        assert last['commands_published'] == str(warm + 3)
     finally:
         probe.close()
         assert damper.stop(signal.SIGTERM) == 0, damper.log()

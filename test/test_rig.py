@@ -258,13 +258,16 @@ def test_a_measured_yaw_rate_is_read_back_from_its_bytes():
 def test_the_damper_law_is_velocity_feedback_with_a_limit():
     damper = YawRateDamper(10.0, 5.0)
     assert damper.command(0.2) == -2.0 and damper.command(-0.3) == 3.0
-    assert damper.command(4.0) == -5.0 and damper.command(-1e9) == 5.0
+    assert damper.command(4.0) == -5.0 and damper.command(-200.0) == 5.0
     assert math.copysign(1.0, damper.command(0.0)) == 1.0          # never -0.0
-    with pytest.raises(InputError) as err:
-        damper.command(math.nan)
-    assert err.value.kind == 'measurement_non_finite'
-    with pytest.raises(InputError):
-        YawRateDamper(-1.0, 5.0)
+    for rate, kind in ((math.nan, 'measurement_non_finite'), (-math.inf, 'measurement_non_finite'),
+                       (-1e9, 'measurement_implausible'), (200.001, 'measurement_implausible')):
+        with pytest.raises(InputError) as err:      # a sample that gets no command at all
+            damper.command(rate)
+        assert err.value.kind == kind
+    for gain, limit in ((-1.0, 5.0), (1e5, 5.0), (10.0, 0.0), (10.0, 1e300), (math.nan, 5.0)):
+        with pytest.raises(InputError, match='must be a finite number in'):
+            YawRateDamper(gain, limit)
 
 
 def test_without_delay_the_damper_is_added_torsional_damping(gear):

@@ -11,11 +11,17 @@ sample, so the pair is deterministic in lockstep).
 
 QoS: the input is taken reliable, depth 10 (gear_sim publishes its sensors reliable; a
 best-effort publisher would not reach it), the commands go out reliable, depth 10 (what
-gear_sim's actuator input asks for). A measurement that is not finite is rejected
-(counted by kind, logged once and then summarised) and answered with a zero command, the
-safe one; a malformed message cannot be answered and is only counted. ``gain_nm_s_per_rad``
-and ``torque_limit_nm`` can change at run time. /diagnostics about once a second: inputs,
-commands, rejections, the last command, the input's age, compute time and CPU.
+gear_sim's actuator input asks for). A measurement that is malformed, not finite or absurd
+(beyond ``max_yaw_rate_rad_s``) is rejected (counted by kind, logged once and then
+summarised) and answered with no command: the last good command stands until the
+actuator's staleness rule (gear_sim's ``actuator.timeout_s``) takes over, so a flood of bad
+samples cannot switch the damper off or to full torque. ``gain_nm_s_per_rad``,
+``torque_limit_nm`` and ``max_yaw_rate_rad_s`` can change at run time, within bounds;
+``command_frame`` is at most 256 bytes. It watches ``applied_topic`` (gear_sim's
+``actuator/applied``): when the actuator applies nothing over a window in which the damper
+commanded a moment, its commands are being refused or lost downstream and the status turns
+WARN. /diagnostics about once a second: inputs, commands, rejections, the last command, the
+applied moments, the input's age, compute time and CPU.
 SIGINT/SIGTERM end it with exit status 0; parameters that do not allow a start exit 2.
 """
 
@@ -28,12 +34,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from shimmy_ros import __version__
-from shimmy_ros.core.control.damper import DAMPER_PARAMS, YawRateDamper
+from shimmy_ros.core.control.damper import check_frame, DAMPER_PARAMS, YawRateDamper
 from shimmy_ros.core.errors import InputError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
-from shimmy_ros.core.formats.inputs import joint_velocity_from_cdr, yaw_rate_from_imu_cdr
+from shimmy_ros.core.formats.inputs import (
+    command_from_cdr, joint_velocity_from_cdr, yaw_rate_from_imu_cdr)
 from shimmy_ros.core.run.inputs import RejectionLog
 from shimmy_ros.core.run.pacing import SampleRing
 from shimmy_ros.ros import node_params
@@ -54,6 +61,7 @@ class DamperNode(Node):
         node_params.warn_ignored_overrides(self, 'shimmy_damper')
         try:
             self.damper = YawRateDamper.from_settings(self.p)
+            check_frame(self.p['command_frame'])
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
         joint = self.p['input_joint']
@@ -70,6 +78,11 @@ class DamperNode(Node):
         self._publish = self.publisher.handle.publish_raw
         self.create_subscription(message_class(in_type), self.p['input_topic'], self._on_input,
                                  to_qos(msgs.STREAM), raw=True)
+        self.applied_seen = 0
+        self._downstream = _Downstream()
+        if self.p['applied_topic']:
+            self.create_subscription(message_class(msgs.WRENCH_STAMPED), self.p['applied_topic'],
+                                     self._on_applied, to_qos(msgs.STREAM), raw=True)
         self._diagnostics = self.create_publisher(message_class(msgs.DIAGNOSTIC_ARRAY),
                                                   '/diagnostics', to_qos(msgs.STREAM))
         self._codec = MessageLibrary().codec(msgs.DIAGNOSTIC_ARRAY)
@@ -108,14 +121,23 @@ class DamperNode(Node):
             return
         try:
             torque = self.damper.command(rate)
-        except InputError as exc:            # not finite: answered with the safe command
+        except InputError as exc:            # not finite or absurd: no command answers it
             self._reject(exc)
-            torque = 0.0
+            return
         self._publish(bytes(self._encoder.encode_into(stamp, self._zero,
                                                       (0.0, 0.0, torque))))
         self.commands += 1
         self.last_command_nm = torque
+        self._downstream.commanded(torque)
         self._compute.add((time.perf_counter_ns() - start) * 1e-9)
+
+    def _on_applied(self, data: bytes) -> None:
+        try:
+            _, torque = command_from_cdr(data, float('inf'))
+        except ShimmyError:
+            return                           # not a moment: nothing learnt
+        self.applied_seen += 1
+        self._downstream.applied(torque)
 
     def _reject(self, exc: ShimmyError) -> None:
         kind = exc.kind or type(exc).__name__
@@ -135,6 +157,13 @@ class DamperNode(Node):
         except ShimmyError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def set_parameters_atomically(self, parameter_list):
+        """Set parameters; an undeclared name is refused with the closest declared one."""
+        refusal = node_params.undeclared_refusal(self, 'shimmy_damper', parameter_list)
+        if refusal is not None:
+            return refusal
+        return super().set_parameters_atomically(parameter_list)
 
     def _apply(self, parameters) -> None:
         self.p = self._changed(parameters)
@@ -167,11 +196,20 @@ class DamperNode(Node):
             'compute_max_ms': 1e3 * compute['max'],
             'cpu_share_of_one_core': (cpu - cpu0) / span,
             'rejected_total': sum(self.rejections.values()),
+            'applied_seen': self.applied_seen,
         }
+        downstream = self._downstream.window()
+        values.update(downstream)
         for kind, count in sorted(self.rejections.items()):
             values[f'rejected.{kind}'] = count
         if self.received == 0:
             level, text = 'WARN', f'no measurement yet on {values["input_topic"]}'
+        elif downstream['applied_window'] == 'none':
+            level, text = 'WARN', (
+                f'commands not applied downstream: {downstream["applied_messages_window"]} '
+                f'{self.p["applied_topic"]} messages of the last window all 0 N m while '
+                f'commanding up to {downstream["commanded_max_nm_window"]:.3g} N m (rejected '
+                f'by the actuator, or timed out: see its diagnostics)')
         elif self.rejections:
             level, text = 'WARN', f'{values["rejected_total"]} measurements rejected'
         else:
@@ -180,6 +218,36 @@ class DamperNode(Node):
         message = msgs.diagnostics(self.get_clock().now().nanoseconds, [status])
         self._diagnostics.publish(self._codec.encode(message))
         self.rejection_log.flush()
+
+
+class _Downstream:
+    """Whether the moments commanded over a window were applied (from ``actuator/applied``)."""
+
+    #: A moment below this magnitude, N m, is not a command the actuator must show.
+    FLOOR_NM = 1e-9
+
+    def __init__(self):
+        self._commanded_max = 0.0
+        self._applied = 0
+        self._nonzero = 0
+
+    def commanded(self, torque: float) -> None:
+        self._commanded_max = max(self._commanded_max, abs(torque))
+
+    def applied(self, torque: float) -> None:
+        self._applied += 1
+        self._nonzero += abs(torque) > self.FLOOR_NM
+
+    def window(self) -> Dict[str, Any]:
+        """The figures of the window now ending; ``applied_window``: yes, none or unknown."""
+        if self._applied == 0 or self._commanded_max <= self.FLOOR_NM:
+            state = 'unknown'
+        else:
+            state = 'yes' if self._nonzero else 'none'
+        out = {'applied_window': state, 'applied_messages_window': self._applied,
+               'commanded_max_nm_window': self._commanded_max}
+        self.__init__()
+        return out
 
 
 def main(args=None) -> int:

@@ -118,7 +118,11 @@ class LockstepLoop:
                 if key != self.answer:
                     continue
                 sample_stamp, rate = measured_rate(key, data)
-                command = command_message(sample_stamp, self.damper.command(rate))
+                try:
+                    torque = self.damper.command(rate)
+                except InputError:          # the damper node answers no such sample either
+                    continue
+                command = command_message(sample_stamp, torque)
                 h.commands.append((stamp, command))
                 if self.write is not None:
                     self.write('actuator_command', stamp, command)
