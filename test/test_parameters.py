@@ -83,7 +83,8 @@ def test_bad_value_is_rejected_naming_key_and_value(default_values, key, value, 
 
 
 def test_unknown_key_is_rejected(default_values):
-    with pytest.raises(ParameterError, match="unknown gear parameter 'wheel_mass' = 3"):
+    with pytest.raises(ParameterError, match="unknown gear parameter 'wheel_mass' "
+                                             r'\(did you mean wheel_radius_m\?\)'):
         from_mapping(dict(default_values, wheel_mass=3))
 
 

@@ -16,11 +16,11 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
-import yaml
 
 from shimmy_ros.core.errors import brief, RunFileError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.mcap_io import read_run_reporting
+from shimmy_ros.core.formats.yaml_strict import load_strict_yaml
 from shimmy_ros.ros.gear_sim import message_class, to_qos
 from shimmy_ros.tools.common import EXIT_REFUSED, number, Parser, run_tool, say, warner
 
@@ -39,8 +39,9 @@ def qos_of(metadata: Dict[str, str]) -> msgs.Qos:
     if not text or not isinstance(text, str) or len(text) > MAX_QOS_TEXT:
         return msgs.STREAM
     try:
-        profiles = yaml.safe_load(text) or [{}]
-    except (yaml.YAMLError, ValueError, RecursionError):
+        profiles = load_strict_yaml(text, 'offered_qos_profiles', RunFileError,
+                                    max_depth=8) or [{}]
+    except RunFileError:
         return msgs.STREAM
     p = profiles[0] if isinstance(profiles, list) and profiles else {}
     if not isinstance(p, dict):

@@ -12,10 +12,9 @@ non-finite and non-physical values raise :class:`ParameterError` naming key and 
 import dataclasses
 import math
 from pathlib import Path
+import re
 import sys
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
-
-import yaml
 
 from shimmy_ros.core.errors import brief, capped, ParameterError
 from shimmy_ros.core.physics.tire import TIRE_LAW_NAMES
@@ -286,16 +285,17 @@ def _check_value(f: dataclasses.Field, value: Any) -> None:
     if constraint == CHOICE:
         if not isinstance(value, str) or value not in f.metadata['choices']:
             raise ParameterError(f'gear parameter {f.name!r} must be one of '
-                                 f'{", ".join(f.metadata["choices"])}, got {value!r}')
+                                 f'{", ".join(f.metadata["choices"])}, got '
+                                 f'{_shown_value(value, names=True)}')
         return
     if constraint == SWITCH:
         if not isinstance(value, bool):
             raise ParameterError(f'gear parameter {f.name!r} must be true or false, '
-                                 f'got {value!r}')
+                                 f'got {_shown_value(value)}')
         return
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f'gear parameter {f.name!r} must be a number '
-                             f'({f.metadata["unit"]}), got {value!r}')
+                             f'({f.metadata["unit"]}), got {_shown_value(value)}')
     if not math.isfinite(value):
         raise ParameterError(f'gear parameter {f.name!r} must be finite, got {value!r}')
     ok = {
@@ -308,8 +308,8 @@ def _check_value(f: dataclasses.Field, value: Any) -> None:
         FINITE: True,
     }[constraint]
     if not ok:
-        raise ParameterError(f'gear parameter {f.name!r} must be {constraint} '
-                             f'({f.metadata["description"]}), got {value!r} {f.metadata["unit"]}')
+        raise ParameterError(f'gear parameter {f.name!r} must be {constraint}, got {value!r} '
+                             f'{f.metadata["unit"]}')
     lo, hi = f.metadata['accepted']
     if not lo <= value <= hi:
         raise ParameterError(f'gear parameter {f.name!r} must be in [{lo:g}, {hi:g}] '
@@ -426,8 +426,8 @@ def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearPara
     names = field_names()
     unknown = [k for k in values if k not in names]
     if unknown:
-        raise ParameterError(f'{source}: unknown gear parameter {brief(unknown[0])} '
-                             f'= {brief(values[unknown[0]])}')
+        raise ParameterError(f'{source}: unknown gear parameter {shown_key(unknown[0])}'
+                             f'{did_you_mean(unknown[0])}')
     missing = [n for n in names if n not in values]
     if missing:
         raise ParameterError(f'{source}: missing gear parameter {missing[0]!r}'
@@ -441,7 +441,7 @@ def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearPara
     try:
         return GearParameters(**converted)
     except ParameterError as exc:
-        raise ParameterError(f'{source}: {exc}') from None
+        raise ParameterError(capped(f'{source}: {exc}'), exc.kind) from None
 
 
 def from_recorded(values: Mapping[str, Any], source: str = 'recording') -> GearParameters:
@@ -461,21 +461,71 @@ def from_recorded(values: Mapping[str, Any], source: str = 'recording') -> GearP
 MAX_PARAMETER_FILE_BYTES = 1024 * 1024
 
 
+#: A key that has this form is named in error messages; any other is not quoted (a path that
+#: names a file of secrets must not print them: keys of a gear file are snake_case names).
+_NAME_FORM = re.compile(r'^[a-z][a-z0-9_]{0,63}$')
+
+
+def shown_key(key: Any) -> str:
+    """A key for an error message: quoted when it has the form of a parameter name."""
+    if isinstance(key, str) and _NAME_FORM.match(key):
+        return repr(key)
+    return f'(a key of {len(key)} characters that is no parameter name)' if \
+        isinstance(key, str) else f'(a key of type {type(key).__name__})'
+
+
+def did_you_mean(name: Any) -> str:
+    """`` (did you mean X?)`` for the gear parameter closest to ``name``, or nothing."""
+    import difflib
+    if not isinstance(name, str):
+        return ''
+    found = difflib.get_close_matches(name[:128], field_names(), n=1, cutoff=0.6)
+    return f' (did you mean {found[0]}?)' if found else ''
+
+
+def _shown_value(value: Any, names: bool = False) -> str:
+    """A value for an error message, never a file's content.
+
+    Numbers, booleans and short number-like strings as they are (and, with ``names``, short
+    snake_case names: a mistyped choice), anything else by its kind.
+    """
+    if names and isinstance(value, str) and re.match(r'^[A-Za-z][A-Za-z0-9_]{0,31}$', value):
+        return repr(value)
+    if value is None or isinstance(value, (bool, float)) or (
+            isinstance(value, int) and value.bit_length() <= 64):
+        return repr(value)
+    if isinstance(value, str) and re.match(r'^[0-9eE.+-]{1,24}$', value):
+        return repr(value)
+    return _kind_of(value)
+
+
+def _kind_of(value: Any) -> str:
+    """What a value is, without its content."""
+    if isinstance(value, str):
+        return f'a string of {len(value)} characters'
+    if isinstance(value, (list, dict)):
+        return f'a {"list" if isinstance(value, list) else "mapping"} of {len(value)}'
+    if isinstance(value, int) and not isinstance(value, bool):
+        return f'an integer of {value.bit_length()} bits'
+    return 'nothing' if value is None else type(value).__name__
+
+
 def _plain_values(data: Any, source: str) -> Dict[str, Any]:
     """A parsed parameter file as a flat mapping of short names to scalars (checked)."""
     if not isinstance(data, dict):
         raise ParameterError(f'{source}: expected a mapping of gear parameters, got '
-                             f'{type(data).__name__}')
-    for key, value in data.items():
-        if not isinstance(key, str) or len(key) > 128:
-            raise ParameterError(f'{source}: a key is not a parameter name: {brief(key)}')
+                             f'{_kind_of(data) if data is not None else "nothing"}')
+    for index, (key, value) in enumerate(data.items()):
+        if not isinstance(key, str) or not _NAME_FORM.match(key):
+            raise ParameterError(f'{source}: key {index + 1} of the mapping is not a parameter '
+                                 f'name {shown_key(key)}{did_you_mean(key)}')
         if isinstance(value, bool) or isinstance(value, float) or (
-                isinstance(value, str) and len(value) <= 256):
+                isinstance(value, str) and len(value) <= 64):
             continue
         if isinstance(value, int) and value.bit_length() <= 64:
             continue
         raise ParameterError(f'{source}: {key!r} must be a number, true/false or a short name, '
-                             f'got {brief(value)}')
+                             f'got {_kind_of(value)}')
     return data
 
 
@@ -487,17 +537,13 @@ def load_parameters(path: Optional[Path] = None) -> GearParameters:
     Anything else raises ParameterError with one line naming the file and the key.
     """
     from shimmy_ros.core.formats.text import read_text
+    from shimmy_ros.core.formats.yaml_strict import load_strict_yaml
     path = Path(path) if path is not None else default_parameter_file()
     text = read_text(path, MAX_PARAMETER_FILE_BYTES, 'gear parameter file', ParameterError)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{path}: not valid YAML: {capped(exc, 200)}') from None
-    except (ValueError, RecursionError, OverflowError, MemoryError) as exc:
-        raise ParameterError(f'{path}: not a parameter file ({type(exc).__name__}: '
-                             f'{capped(exc, 120)})') from None
-    return from_mapping(_plain_values(data if data is not None else {}, str(path)),
-                        source=str(path))
+    source = capped(str(path), 200)
+    data = load_strict_yaml(text, source, ParameterError, max_depth=4)
+    return from_mapping(_plain_values(data if data is not None else {}, source),
+                        source=source)
 
 
 def shipped_file(name: str) -> Path:

@@ -196,24 +196,23 @@ def from_csv(path: Path) -> RunwayProfile:
             if header is None:
                 header = [h.strip() for h in row]
                 if header[:2] != ['distance_m', 'elevation_m']:
-                    raise ProfileError(f'{shown}: the header must be "distance_m,elevation_m", '
-                                       f'got {brief(",".join(header))}')
+                    raise ProfileError(f'{shown}: the header must be "distance_m,elevation_m" '
+                                       f'(line {reader.line_num})')
                 continue
             if len(s) >= MAX_PROFILE_POINTS:
                 raise ProfileError(f'{shown}: more than {MAX_PROFILE_POINTS} rows, the limit '
                                    f'of a profile', 'profile_oversized')
             line = reader.line_num
             if len(row) < 2 or max(len(row[0]), len(row[1])) > MAX_NUMBER_CHARS:
-                raise ProfileError(f'{shown}: row {line} is not two numbers: {brief(row[:2])}')
+                raise ProfileError(f'{shown}: row {line} is not two numbers')
             try:
                 s.append(float(row[0]))
                 z.append(float(row[1]))
             except ValueError:
-                raise ProfileError(f'{shown}: row {line} is not two numbers: '
-                                   f'{brief(",".join(row[:2]))}') from None
+                raise ProfileError(f'{shown}: row {line} is not two numbers') from None
     except csv.Error as exc:
-        raise ProfileError(f'{shown}: line {reader.line_num} is not CSV: '
-                           f'{brief(str(exc), 100)}') from None
+        raise ProfileError(f'{shown}: line {reader.line_num} is not CSV '
+                           f'({type(exc).__name__})') from None
     if header is None:
         raise ProfileError(f'{shown}: the profile CSV is empty')
     try:
