@@ -15,7 +15,12 @@ from test_hil_node import start_damper
 from rosutil import set_parameter, values
 
 from shimmy_ros.core.formats import fixed_layout as fl
+from shimmy_ros.core.formats import messages as msgs
+from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.physics.parameters import accepted_range
+from shimmy_ros.ros.interfaces import message_class, to_qos
+
+LIBRARY = MessageLibrary()
 
 CLOSED_LOOP = ('actuator.enabled:=true', 'sensors.imu.enabled:=true',
                'velocity.constant_m_s:=25.0', 'record:=false')
@@ -71,6 +76,25 @@ def test_gear_values_at_the_ends_of_the_float_range_are_refused_and_the_node_run
     n = len(probe.statuses())
     last = probe.wait_diagnostics(lambda v: len(probe.statuses()) > n + 1, 'still reporting')
     assert int(last['rejected_total']) == 3 * len(hostile) + 2
+    # two 100 Hz velocity publishers: 200 messages/s offered, two publishers, no flood
+    topic = msgs.TOPICS['velocity']
+    codec = LIBRARY.codec(topic.type_name)
+    second = probe.node.create_publisher(message_class(topic.type_name),
+                                         probe.topic('velocity'), to_qos(topic.qos))
+    publishers = [probe.publisher('velocity'), second]
+    probe.spin_until(lambda: all(p.get_subscription_count() for p in publishers),
+                     what='both velocity publishers matched')
+    end = time.monotonic() + 2.5
+    while time.monotonic() < end:
+        for p in publishers:
+            p.publish(codec.encode(msgs.twist(0, 15.0)))
+        probe.spin_for(0.01)
+    n = len(probe.statuses())
+    probe.spin_until(lambda: len(probe.statuses()) > n, what='a window of the two streams')
+    window = values(probe.statuses()[-2])
+    assert window['input.velocity.publishers'] == '2', window
+    assert 120.0 < float(window['input.velocity.offered_hz']) < 220.0, window
+    assert not any('flood' in status['message'] for status in probe.statuses())
     assert node.proc.poll() is None
     assert node.stop() == 0
     assert 'Traceback' not in node.log()
@@ -110,6 +134,10 @@ def test_an_imu_flood_of_nan_and_absurd_samples_leaves_the_damped_loop_damped(ru
                                      for v in _damper_reports(probe, probe.ns)),
                          timeout=10, what='the bad samples counted')
         last = _damper_reports(probe, probe.ns)[-1]
+        # the damper's commands from its start: never a flood, not even the first window
+        for status in probe.statuses():
+            assert 'flood' not in status['message'], status['message']
+            assert float(values(status)['input.actuator_command.offered_hz']) < 1000.0
         assert int(last['rejected.measurement_non_finite']) > 0
         assert int(last['rejected.measurement_implausible']) > 0
     finally:
@@ -130,7 +158,7 @@ def test_the_damper_warns_when_its_commands_are_refused_downstream(run, tmp_path
         status = [s for _, m in probe.received['diagnostics'] for s in m['status']
                   if s['name'] == name and values(s)['applied_window'] == 'none'][-1]
         assert status['level'] in (1, b'\x01') and 'not applied downstream' in status['message']
-        assert int(values(probe.diagnostics())['rejected_total']) > 0     # gear_sim's count
+        probe.wait_diagnostics(lambda v: int(v['rejected_total']) > 0, 'gear_sim counting them')
         # a bounded command frame: a 2000-character frame stops the start in one line
         (tmp_path / 'long').mkdir()
         long = start_damper(tmp_path / 'long', '/damper_long', 'command_frame:=' + 'f' * 2000)

@@ -406,7 +406,7 @@ class GearSimNode(Drive, Node):
             velocity_age_s=ages[0], velocity_timeout_s=self.p['velocity_timeout_s'],
             profile_source=self.profile_source, profile_age_s=ages[1],
             recording=self.recorder.status,
-            inputs={key: port.counter.window(figures.span_s)
+            inputs={key: port.counter.window(wall)
                     for key, port in zip(INPUT_KEYS, self.ports)},
             clock_jumps=dict(self.clock_jumps), first_state_s=self._first_publish_s,
             started=self.pacer.started and self.pacer.index > 0,

@@ -21,6 +21,7 @@ periods go on meanwhile; the tick only picks up what the thread prepared.
 
 import ctypes
 import threading
+import time
 from typing import Callable, List, Optional, Tuple
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -114,6 +115,11 @@ class RawTaker:
         value = int.from_bytes(self._info.raw[8:16], 'little', signed=True)
         return value if value > 0 else None
 
+    def publisher(self) -> Optional[bytes]:
+        """The GID of the publisher of the message taken last (rmw_gid_t data), if known."""
+        gid = self._info.raw[40:56]      # after the implementation identifier's pointer
+        return gid if any(gid) else None
+
     def head(self, n: int) -> bytes:
         """The first n bytes of the message taken last."""
         return ctypes.string_at(self._array.buffer, min(n, self._array.buffer_length))
@@ -148,6 +154,9 @@ class _RclpyTaker:
 
     def received_ns(self):
         return self._received or None
+
+    def publisher(self):
+        return None
 
     def head(self, n: int) -> bytes:
         return self._data[:n]
@@ -211,7 +220,7 @@ class InputPort:
                  apply: Callable[[bytes, int], None], sink: 'InputSink'):
         self.subscription = subscription
         self.what = what
-        self.counter = InputCounter(subscription.topic_name, budget)
+        self.counter = InputCounter(subscription.topic_name, budget, time.monotonic_ns())
         self._check_size = check_size
         self._apply = apply
         self._sink = sink
@@ -229,12 +238,10 @@ class InputPort:
         while n < counter.budget:
             item = taker.take()
             if item is None:
-                if n == 0:
-                    return 0
                 break
             n += 1
             length, sequence = item
-            counter.took(sequence)
+            counter.took(sequence, taker.publisher())
             refused = self._check_size(length, taker.head(HEAD_BYTES))
             if refused is not None:
                 self._sink.refused(self, log_ns, length, refused)
@@ -281,15 +288,16 @@ class BackgroundPort(InputPort):
                 self._stop.wait(BACKGROUND_POLL_S)
                 continue
             length, sequence = item
+            publisher = taker.publisher()
             refused = self._check_size(length, taker.head(HEAD_BYTES))
             if refused is not None:
-                result = ('refused', sequence, length, refused)
+                result = ('refused', sequence, publisher, length, refused)
             else:
                 data = taker.data()
                 try:
-                    result = ('ok', sequence, data, self._prepare(data))
+                    result = ('ok', sequence, publisher, data, self._prepare(data))
                 except ShimmyError as exc:
-                    result = ('rejected', sequence, data, exc)
+                    result = ('rejected', sequence, publisher, data, exc)
             while self._ready is not None and not self._stop.is_set():
                 self._stop.wait(BACKGROUND_POLL_S)       # the tick has not picked it up yet
             self._ready = result
@@ -298,10 +306,11 @@ class BackgroundPort(InputPort):
         """Handle the message the thread prepared, if any."""
         ready = self._ready
         if ready is None:
+            self.counter.tick(0)
             return 0
         self._ready = None
-        kind, sequence, payload, outcome = ready
-        self.counter.took(sequence)
+        kind, sequence, publisher, payload, outcome = ready
+        self.counter.took(sequence, publisher)
         self.counter.tick(1)
         if kind == 'refused':
             self._sink.refused(self, log_ns, payload, outcome)

@@ -3,54 +3,82 @@
 The node takes each input topic in its own loop, at most a fixed number of messages per
 tick (bounded work whatever the input rate); the transport keeps only the newest few. An
 :class:`InputCounter` per topic counts the messages taken, estimates the messages offered
-from the publishers' sequence numbers (exact for one publisher), and so tells a flood from
-a healthy stream. :class:`RejectionLog` turns rejections into log lines: the first of each
+from the publishers' sequence numbers (per publisher where the middleware names it), and so
+tells a flood (more than the queue can hold per tick) from a healthy stream that lost a
+message. :class:`RejectionLog` turns rejections into log lines: the first of each
 kind at once, then at most one summary line per interval, so a flood of bad messages is
 counted exactly and logged without costing a log call per message.
 """
 
 import collections
-import dataclasses
-from typing import Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional
 
 
-@dataclasses.dataclass
+#: Most publishers of one topic whose sequence numbers are followed (the oldest is forgotten).
+MAX_PUBLISHERS = 64
+
+
 class InputCounter:
-    """Counts of one input topic (totals since the start, and the open report window)."""
+    """Counts of one input topic (totals since the start, and the open report window).
 
-    name: str
-    budget: int                      # most messages taken in one tick
-    taken: int = 0
-    offered: int = 0                 # estimated from publication sequence numbers
-    full_ticks: int = 0              # ticks that took ``budget`` messages (more were waiting)
-    _last_sequence: Optional[int] = None
-    _window: Tuple[int, int, int] = (0, 0, 0)
+    ``offered`` is estimated from the publication sequence numbers, followed per publisher
+    where the middleware names the publisher (its GID): a gap in one publisher's numbers is
+    messages it sent that were not taken (dropped by the transport's keep-last queue). A
+    window's rates are over the real interval since the previous window (the first one: since
+    ``start_ns``, when the counter was made). A *flood* is more messages offered in a window
+    than the input's depth can hold per tick (``budget`` per poll, on average over the
+    window's polls): a lost message or a late tick is only counted as ``dropped``.
+    """
 
-    def took(self, sequence: Optional[int]) -> None:
-        """One message was taken; ``sequence``: its publication sequence number, if known."""
+    def __init__(self, name: str, budget: int, start_ns: Optional[int] = None):
+        self.name = name
+        self.budget = int(budget)        # most messages taken in one tick (the QoS depth)
+        self.taken = 0
+        self.offered = 0
+        self.full_ticks = 0              # polls that took ``budget`` messages
+        self.polls = 0
+        self._last: 'collections.OrderedDict[Optional[bytes], int]' = collections.OrderedDict()
+        self._publishers_window: set = set()
+        self._window = (0, 0, 0, 0)
+        self._window_ns = start_ns
+
+    def took(self, sequence: Optional[int], publisher: Optional[bytes] = None) -> None:
+        """One message was taken: its publication sequence number and publisher, if known."""
         self.taken += 1
-        last = self._last_sequence
+        last = self._last.get(publisher)
         if sequence is not None and last is not None and 0 < sequence - last < 1 << 31:
             self.offered += sequence - last
         else:
             self.offered += 1            # the first message, a new publisher or no number
         if sequence is not None:
-            self._last_sequence = sequence
+            self._last[publisher] = sequence
+            self._last.move_to_end(publisher)
+            if len(self._last) > MAX_PUBLISHERS:
+                self._last.popitem(last=False)
+        if len(self._publishers_window) < MAX_PUBLISHERS:
+            self._publishers_window.add(publisher)
 
     def tick(self, taken_now: int) -> None:
-        """The end of one tick's taking (``taken_now`` messages)."""
+        """The end of one poll (``taken_now`` messages taken, zero included)."""
+        self.polls += 1
         if taken_now >= self.budget:
             self.full_ticks += 1
 
-    def window(self, span_s: float) -> Dict[str, float]:
-        """Rates and counts since the last call: taken and offered per second, full ticks."""
-        taken0, offered0, full0 = self._window
-        self._window = (self.taken, self.offered, self.full_ticks)
-        span = max(span_s, 1e-9)
-        return {'taken_hz': (self.taken - taken0) / span,
-                'offered_hz': (self.offered - offered0) / span,
-                'dropped': max(0, (self.offered - offered0) - (self.taken - taken0)),
-                'full_ticks': self.full_ticks - full0}
+    def window(self, now_ns: int) -> Dict[str, Any]:
+        """Rates and counts since the last call (or ``start_ns``), over that real interval."""
+        taken0, offered0, full0, polls0 = self._window
+        self._window = (self.taken, self.offered, self.full_ticks, self.polls)
+        span = None if self._window_ns is None else (now_ns - self._window_ns) * 1e-9
+        self._window_ns = now_ns
+        taken, offered = self.taken - taken0, self.offered - offered0
+        polls = self.polls - polls0
+        publishers = len(self._publishers_window)
+        self._publishers_window = set()
+        rate = (lambda n: n / span) if span is not None and span > 0.0 else (lambda n: 0.0)
+        return {'taken_hz': rate(taken), 'offered_hz': rate(offered),
+                'dropped': max(0, offered - taken), 'full_ticks': self.full_ticks - full0,
+                'polls': polls, 'publishers': publishers,
+                'flood': polls > 0 and offered > self.budget * polls}
 
 
 class RejectionLog:

@@ -5,7 +5,7 @@ What raises the level, and what does not:
 * ERROR: the state diverged (until ``~/reset``).
 * WARN: periods were skipped (the node fell more than ``max_catch_up_s`` behind, or /clock
   jumped), the real-time factor of the window is off by more than its tolerance, an input
-  flood (messages dropped because more arrived than a tick takes), an external velocity
+  flood (more messages offered than the queue holds per tick), an external velocity
   older than ``velocity_timeout_s`` while it is the source, a failed recording, a growing
   shimmy, a gear at rest in an unstable equilibrium, an actuator command that timed out
   (zero moment applied) and lockstep waits for a command that timed out.
@@ -129,9 +129,10 @@ def run_status(session: GearSession, report: RunReport) -> Tuple[str, str, Dict[
     values.update(report.rig_values)
     floods = []
     for name, figures in report.inputs.items():
-        for key in ('taken_hz', 'offered_hz', 'dropped', 'full_ticks'):
-            values[f'input.{name}.{key}'] = figures[key]
-        if figures['dropped'] > 0:
+        for key in ('taken_hz', 'offered_hz', 'dropped', 'full_ticks', 'publishers'):
+            if key in figures:
+                values[f'input.{name}.{key}'] = figures[key]
+        if figures.get('flood'):
             floods.append(f'{name} flood: about {figures["offered_hz"]:.0f} messages/s '
                           f'offered, {figures["taken_hz"]:.0f}/s taken (the newest of each '
                           f'tick; {figures["dropped"]:.0f} dropped)')
