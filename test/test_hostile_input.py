@@ -33,7 +33,7 @@ from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.integrate import Simulator
 from shimmy_ros.core.study import spec as study_spec
-from shimmy_ros.tools import stability_cli
+from shimmy_ros.tools import repair_cli, stability_cli
 
 SCALE = int(os.environ.get('SHIMMY_HOSTILE_SCALE', '1'))
 SEED = int(os.environ.get('SHIMMY_HOSTILE_SEED', '20261220'))
@@ -241,3 +241,16 @@ def test_errors_about_a_file_never_quote_its_content(tmp_path, content):
         text = str(err.value)
         assert str(path) in text and SECRET not in text and 's3cr' not in text, text
         assert len(text) <= MAX_MESSAGE_CHARS
+
+
+# --- shimmy_repair never reports success for nothing, never leaves a partial file -----------
+
+@pytest.mark.parametrize('content', [b'', b'\x89MCAP0\r\n', b'not a run at all\n' * 10])
+def test_repair_refuses_a_file_without_a_run_and_leaves_no_output(tmp_path, capsys, content):
+    source = tmp_path / 'nothing.mcap'
+    source.write_bytes(content)
+    target = tmp_path / 'out.mcap'
+    assert repair_cli.main([str(source), '-o', str(target)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and err.startswith('shimmy_repair: error: '), err
+    assert not target.exists()

@@ -51,39 +51,53 @@ def repair(source: Path, target: Path) -> dict:
     except OSError as exc:
         raise RecordingError(f'cannot create {brief(str(target), 200)}: {exc.strerror}') \
             from None
+    try:
+        with handle:
+            result = _copy(scanner, handle)
+        if result['started'] is False or not (result['messages'] or result['channels']):
+            raise RecordingError(f'{brief(str(source), 200)} holds no run to repair (no '
+                                 f'MCAP header, channel or message could be read'
+                                 + (f': {scanner.problem}' if scanner.problem else '') + ')')
+    except BaseException:                   # refused or interrupted: no partial output left
+        target.unlink(missing_ok=True)
+        raise
+    return result
+
+
+def _copy(scanner: Scanner, handle) -> dict:
+    """Write what the scanner reads to ``handle``; the counts (see :func:`repair`)."""
     kept = dropped = 0
     channels = set()
-    with handle:
-        writer = McapWriter(handle, chunk_size=CHUNK_SIZE_BYTES)
-        started = False
-        for record in scanner.records():
-            if isinstance(record, Header):
-                writer.start(record.profile, record.library)
-                started = True
-            elif isinstance(record, Schema):
-                writer.add_schema(record.schema_id, record.name, record.encoding, record.data)
-            elif isinstance(record, Channel):
-                if record.channel_id not in channels:
-                    channels.add(record.channel_id)
-                    writer.add_channel(record.channel_id, record.schema_id, record.topic,
-                                       record.message_encoding, record.metadata)
-            elif isinstance(record, Metadata):
-                writer.add_metadata(record.name, record.metadata)
-            elif isinstance(record, MessageBatch):
-                for k, (cid, seq, log, pub) in enumerate(zip(
-                        record.channel.tolist(), record.sequence.tolist(),
-                        record.log_time.tolist(), record.publish_time.tolist())):
-                    if cid in channels:
-                        writer.add_message(cid, log, pub, record.payload(k), seq)
-                        kept += 1
-                    else:
-                        dropped += 1
-        if not started:
-            writer.start('', '')
-        writer.finish()
+    writer = McapWriter(handle, chunk_size=CHUNK_SIZE_BYTES)
+    started = False
+    for record in scanner.records():
+        if isinstance(record, Header):
+            writer.start(record.profile, record.library)
+            started = True
+        elif isinstance(record, Schema):
+            writer.add_schema(record.schema_id, record.name, record.encoding, record.data)
+        elif isinstance(record, Channel):
+            if record.channel_id not in channels:
+                channels.add(record.channel_id)
+                writer.add_channel(record.channel_id, record.schema_id, record.topic,
+                                   record.message_encoding, record.metadata)
+        elif isinstance(record, Metadata):
+            writer.add_metadata(record.name, record.metadata)
+        elif isinstance(record, MessageBatch):
+            for k, (cid, seq, log, pub) in enumerate(zip(
+                    record.channel.tolist(), record.sequence.tolist(),
+                    record.log_time.tolist(), record.publish_time.tolist())):
+                if cid in channels:
+                    writer.add_message(cid, log, pub, record.payload(k), seq)
+                    kept += 1
+                else:
+                    dropped += 1
+    if not started:
+        writer.start('', '')
+    writer.finish()
     return {'messages': kept, 'dropped': dropped, 'channels': len(channels),
             'problem': scanner.problem, 'complete': scanner.complete,
-            'crc_mismatch': scanner.crc_mismatch}
+            'crc_mismatch': scanner.crc_mismatch, 'started': started}
 
 
 def main(argv=None) -> int:
