@@ -21,11 +21,13 @@ import io
 import math
 import os
 import random
+import signal
 import sys
 
 import numpy as np
 import pytest
 
+from shimmy_ros import entry
 from shimmy_ros.core.analysis import stability
 from shimmy_ros.core.errors import MAX_MESSAGE_CHARS, ParameterError, ShimmyError
 from shimmy_ros.core.formats.yaml_strict import load_strict_yaml
@@ -254,3 +256,20 @@ def test_repair_refuses_a_file_without_a_run_and_leaves_no_output(tmp_path, caps
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and err.startswith('shimmy_repair: error: '), err
     assert not target.exists()
+
+
+# --- Ctrl-C while a tool starts ---------------------------------------------------------------
+
+@pytest.mark.parametrize('body', [
+    'raise KeyboardInterrupt\n',                               # Ctrl-C during the imports
+    'import os, signal, time\n'                                # ... swallowed by a library
+    'try:\n    os.kill(os.getpid(), signal.SIGINT)\n    time.sleep(1)\n'
+    'except BaseException:\n    pass\n'
+    'def main():\n    raise AssertionError("ran on after the Ctrl-C")\n',
+])
+def test_ctrl_c_while_a_tool_imports_ends_it_in_one_line(tmp_path, capsys, monkeypatch, body):
+    (tmp_path / 'slow_tool.py').write_text(body)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert entry.run('slow_tool', 'shimmy_x') == entry.EXIT_INTERRUPTED
+    assert capsys.readouterr().err == 'shimmy_x: error: interrupted while starting\n'
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
