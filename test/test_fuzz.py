@@ -440,7 +440,7 @@ def test_refusals_name_what_was_refused(results):
     assert 'SEED = -1 is outside' in err('shimmy_simulate', *short, '--runway',
                                          'iso8608:C:-1')[1]
     code, text = err('shimmy_simulate', '--params', root / 'gear_laughs.yaml', *short)
-    assert code == 2 and 'must be a number, true/false or a short name, got list of' in text
+    assert code == 2 and 'line 1, column 4: an anchor (&name) is not accepted here' in text
     assert err('shimmy_simulate', '--params', root / 'gear_bom.yaml', *short)[0] == 0
     assert err('shimmy_simulate', '--runway', f'csv:{root / "profile_bom.csv"}', *short)[0] == 0
     code, text = err('shimmy_simulate', '--runway', f'csv:{root / "ten_million.csv"}', *short)
