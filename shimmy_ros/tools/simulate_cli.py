@@ -10,7 +10,8 @@ from pathlib import Path
 import sys
 
 from shimmy_ros.core.analysis import closed_loop
-from shimmy_ros.core.control.damper import YawRateDamper
+from shimmy_ros.core.control.damper import (
+    MAX_GAIN_NM_S_PER_RAD, MAX_TORQUE_LIMIT_NM, YawRateDamper)
 from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
@@ -118,10 +119,11 @@ def build_parser():
     out.add_argument('--out-dir', type=Path, default=Path('shimmy_runs'),
                      help='directory for a new timestamped run file (default shimmy_runs)')
     parser.add_argument('--damper-gain', type=functools.partial(
-        _option, option='--damper-gain', lo=0.0, hi=1e6), metavar='K',
+        _option, option='--damper-gain', lo=0.0, hi=MAX_GAIN_NM_S_PER_RAD), metavar='K',
         help='close the loop with the shimmy damper M_a = -K psi_dot (N m s/rad)')
     parser.add_argument('--damper-limit', type=functools.partial(
-        _option, option='--damper-limit', lo=1e-6, hi=1e6), default=50.0, metavar='N_M',
+        _option, option='--damper-limit', lo=1e-6, hi=MAX_TORQUE_LIMIT_NM), default=50.0,
+        metavar='N_M',
         help="the damper's torque limit, N m (default 50)")
     parser.add_argument('--node-param', dest='node_params', action='append', default=[],
                         metavar='NAME=VALUE', help='a gear_sim parameter of the run '
