@@ -35,7 +35,7 @@ from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.integrate import Simulator
 from shimmy_ros.core.study import spec as study_spec
-from shimmy_ros.tools import repair_cli, stability_cli
+from shimmy_ros.tools import common, repair_cli, stability_cli
 
 SCALE = int(os.environ.get('SHIMMY_HOSTILE_SCALE', '1'))
 SEED = int(os.environ.get('SHIMMY_HOSTILE_SEED', '20261220'))
@@ -273,3 +273,13 @@ def test_ctrl_c_while_a_tool_imports_ends_it_in_one_line(tmp_path, capsys, monke
     assert entry.run('slow_tool', 'shimmy_x') == entry.EXIT_INTERRUPTED
     assert capsys.readouterr().err == 'shimmy_x: error: interrupted while starting\n'
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_numpy_warning_in_a_tool_is_one_line_of_the_tool(capsys):
+    def body():
+        with np.errstate(over='warn'):
+            np.float64(1e308) * np.float64(10.0)
+        return 0
+    assert common.run_tool('shimmy_x', body) == 0
+    err = capsys.readouterr().err
+    assert err == 'shimmy_x: warning: overflow encountered in scalar multiply (RuntimeWarning)\n'

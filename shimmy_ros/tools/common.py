@@ -10,10 +10,12 @@ Warnings are lines ``<tool>: warning: ...``. Every such line is cut to
 """
 
 import argparse
+import functools
 import math
 import os
 import sys
 from typing import Callable, Optional, Sequence
+import warnings
 
 from shimmy_ros.core.errors import brief, capped, ShimmyError
 
@@ -41,8 +43,24 @@ class Parser(argparse.ArgumentParser):
         sys.exit(EXIT_REFUSED)
 
 
+def _show_warning(prog: str, message, category, filename, lineno, file=None, line=None):
+    """A Python warning (numpy's RuntimeWarning, ...) as one ``prog: warning:`` line."""
+    say(prog, 'warning', f'{message} ({category.__name__})')
+
+
 def run_tool(prog: str, body: Callable[[], int]) -> int:
-    """Run a tool's body (argument parsing included): refusals give one line and status 2."""
+    """Run a tool's body (argument parsing included): refusals give one line and status 2.
+
+    Python warnings the body does not handle itself (numpy's floating-point warnings, a
+    library's deprecation) come out as one capped ``prog: warning:`` line each, once per
+    place, not as Python's two-line source quote.
+    """
+    with warnings.catch_warnings():
+        warnings.showwarning = functools.partial(_show_warning, prog)
+        return _run_body(prog, body)
+
+
+def _run_body(prog: str, body: Callable[[], int]) -> int:
     try:
         return body()
     except SystemExit as exc:                       # argparse: --help, or a refused option
