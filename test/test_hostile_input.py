@@ -121,7 +121,8 @@ def test_yaml_files_and_set_overrides_give_the_same_answer(base, tmp_path):
     rng = random.Random(SEED + 2)
     shipped = gear.default_parameter_file().read_text()
     for k, name in enumerate(NUMERIC):
-        for value in rng.sample(_draws(name, rng, 2 * SCALE), 3 * SCALE):
+        drawn = _draws(name, rng, 3 * SCALE)
+        for value in rng.sample(drawn, min(len(drawn), 3 * SCALE)):
             text = repr(value).replace('inf', '.inf').replace('nan', '.nan')
             path = tmp_path / f'g{k}.yaml'
             path.write_text('\n'.join(line for line in shipped.splitlines()
