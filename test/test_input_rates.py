@@ -10,7 +10,7 @@ at a tick period, windows at given steady times (ns). Expected figures are count
 import pytest
 
 from shimmy_ros.core.physics.parameters import load_parameters
-from shimmy_ros.core.run.inputs import InputCounter
+from shimmy_ros.core.run.inputs import InputCounter, RejectionLog
 from shimmy_ros.core.run.monitor import run_status, RunReport
 from shimmy_ros.core.run.pacing import Pacer, TimingStats
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
@@ -107,3 +107,12 @@ def test_the_status_calls_a_flood_only_when_the_window_says_so():
         assert ('velocity flood' in text) is expected, text
         assert values['input.velocity.dropped'] == figures['dropped']
         assert values['input.velocity.publishers'] == 1
+
+
+def test_a_rejection_line_is_one_capped_line_whatever_the_reason():
+    lines = []
+    log = RejectionLog(lines.append)
+    log.rejected('velocity message', 'velocity_malformed', 'x' * 100_000 + '\nsecond line')
+    log.rejected('velocity message', 'velocity_malformed', 'y' * 100_000)
+    log.flush()
+    assert len(lines) == 2 and all('\n' not in line and len(line) < 500 for line in lines)

@@ -13,6 +13,8 @@ counted exactly and logged without costing a log call per message.
 import collections
 from typing import Any, Dict, List, Optional
 
+from shimmy_ros.core.errors import capped
+
 
 #: Most publishers of one topic whose sequence numbers are followed (the oldest is forgotten).
 MAX_PUBLISHERS = 64
@@ -97,6 +99,7 @@ class RejectionLog:
 
     def rejected(self, what: str, kind: str, reason: str) -> None:
         """One rejection of ``what`` ('velocity message', 'parameter change') of ``kind``."""
+        reason = capped(' '.join(str(reason).split()))      # one line, at most the limit
         if kind not in self._seen:
             self._seen.add(kind)
             self.warn(f'rejected {what}: {reason}')
