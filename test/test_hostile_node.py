@@ -138,6 +138,7 @@ def test_an_imu_flood_of_nan_and_absurd_samples_leaves_the_damped_loop_damped(ru
         for status in probe.statuses():
             assert 'flood' not in status['message'], status['message']
             assert float(values(status)['input.actuator_command.offered_hz']) < 1000.0
+        assert last['applied_window'] == 'yes'          # the good commands were applied
         assert int(last['rejected.measurement_non_finite']) > 0
         assert int(last['rejected.measurement_implausible']) > 0
     finally:

@@ -73,10 +73,17 @@ def test_a_1_khz_stream_with_a_late_tick_is_no_flood_and_20_khz_is():
         _poll(counter, [(seq - kept + i + 1, A) for i in range(kept)])
     w = counter.window(1000 * MS)
     assert w['dropped'] == 20 and not w['flood']
+    # a stall that cost 150 of the 200 ticks: dropped, but no flood at the nominal rate
+    for tick in range(50):
+        seq += 20
+        _poll(counter, [(seq - 10 + i + 1, A) for i in range(10)])
+    stalled = counter.window(2000 * MS, tick_hz=200.0)
+    assert stalled['dropped'] == 500 and not stalled['flood']
+    assert counter.window(2000 * MS + 1, tick_hz=200.0)['offered_hz'] == 0.0
     for tick in range(200):                  # 20 kHz: 100 a tick, 10 kept
         seq += 100
         _poll(counter, [(seq - 10 + i + 1, A) for i in range(10)])
-    w = counter.window(2000 * MS)
+    w = counter.window(3000 * MS, tick_hz=200.0)
     assert w['offered_hz'] == pytest.approx(20000.0) and w['flood']
     assert w['full_ticks'] == 200
 

@@ -398,6 +398,7 @@ class GearSimNode(Drive, Node):
         cpu_share = (cpu - self._window_cpu[1]) / max(wall_s - self._window_cpu[0], 1e-9)
         self._window_cpu = (wall_s, cpu)
         figures = self.timing.window(wall, self.pacer.skipped, self.pacer.late_ticks)
+        tick_hz = 1.0 / self.session.period_s if self.mode == 'realtime' else None
         ages = [None if t is None else (wall - t) * 1e-9
                 for t in (self.velocity_received_ns, self.profile_received_ns)]
         report = RunReport(
@@ -406,7 +407,7 @@ class GearSimNode(Drive, Node):
             velocity_age_s=ages[0], velocity_timeout_s=self.p['velocity_timeout_s'],
             profile_source=self.profile_source, profile_age_s=ages[1],
             recording=self.recorder.status,
-            inputs={key: port.counter.window(wall)
+            inputs={key: port.counter.window(wall, tick_hz)
                     for key, port in zip(INPUT_KEYS, self.ports)},
             clock_jumps=dict(self.clock_jumps), first_state_s=self._first_publish_s,
             started=self.pacer.started and self.pacer.index > 0,

@@ -28,8 +28,9 @@ class InputCounter:
     messages it sent that were not taken (dropped by the transport's keep-last queue). A
     window's rates are over the real interval since the previous window (the first one: since
     ``start_ns``, when the counter was made). A *flood* is more messages offered in a window
-    than the input's depth can hold per tick (``budget`` per poll, on average over the
-    window's polls): a lost message or a late tick is only counted as ``dropped``.
+    than the input's depth can hold per tick (``budget`` per nominal tick, or per poll on
+    average over the window's polls): a lost message or a late tick is only counted as
+    ``dropped``.
     """
 
     def __init__(self, name: str, budget: int, start_ns: Optional[int] = None):
@@ -66,8 +67,14 @@ class InputCounter:
         if taken_now >= self.budget:
             self.full_ticks += 1
 
-    def window(self, now_ns: int) -> Dict[str, Any]:
-        """Rates and counts since the last call (or ``start_ns``), over that real interval."""
+    def window(self, now_ns: int, tick_hz: Optional[float] = None) -> Dict[str, Any]:
+        """Rates and counts since the last call (or ``start_ns``), over that real interval.
+
+        ``tick_hz``: the node's nominal tick rate (real time: one poll per period). A flood
+        is then an offered rate above ``budget`` per nominal tick, so that ticks lost to a
+        stall of the machine (messages dropped, rightly counted) do not make one. Without
+        it, the window's own polls are the ticks.
+        """
         taken0, offered0, full0, polls0 = self._window
         self._window = (self.taken, self.offered, self.full_ticks, self.polls)
         span = None if self._window_ns is None else (now_ns - self._window_ns) * 1e-9
@@ -80,7 +87,13 @@ class InputCounter:
         return {'taken_hz': rate(taken), 'offered_hz': rate(offered),
                 'dropped': max(0, offered - taken), 'full_ticks': self.full_ticks - full0,
                 'polls': polls, 'publishers': publishers,
-                'flood': polls > 0 and offered > self.budget * polls}
+                'flood': self._flood(offered, polls, span, tick_hz)}
+
+    def _flood(self, offered: int, polls: int, span: Optional[float],
+               tick_hz: Optional[float]) -> bool:
+        if tick_hz is not None and span is not None and span > 0.0:
+            return offered / span > self.budget * tick_hz
+        return polls > 0 and offered > self.budget * polls
 
 
 class RejectionLog:
