@@ -25,7 +25,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from shimmy_ros import __version__
 from shimmy_ros.core import precompile
-from shimmy_ros.core.errors import InputError, ShimmyError
+from shimmy_ros.core.errors import brief, capped, InputError, ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import profile_from_cdr, speed_from_cdr
@@ -285,6 +285,9 @@ class GearSimNode(Drive, Node):
                 'use_sim_time chooses the time mode at start-up; restart the node to change '
                 'it'))
         else:
+            result = (node_params.undeclared_refusal(self, 'gear_sim', parameter_list)
+                      or node_params.gear_value_refusal(parameter_list))
+        if result is None:
             try:
                 result = super().set_parameters_atomically(parameter_list)
             except ParameterNotDeclaredException as exc:
@@ -295,9 +298,10 @@ class GearSimNode(Drive, Node):
             kind = ('parameter_invalid' if culprit is None else
                     node_params.rejection_kind(self, culprit, result.reason))
             self.session.reject(InputError(result.reason, kind))
-            names = ', '.join(f'{p.name} = {p.value!r}' for p in parameter_list)
+            names = ', '.join(f'{brief(p.name, 80)} = {brief(p.value)}'
+                              for p in parameter_list[:4])
             self.rejection_log.rejected('parameter change', kind,
-                                        f'{names}: {result.reason}'[:300])
+                                        capped(f'{names}: {result.reason}'))
         return result
 
     def _convert_parameters(self, parameters):
@@ -413,6 +417,7 @@ class GearSimNode(Drive, Node):
         cpu_share = (cpu - self._window_cpu[1]) / max(wall_s - self._window_cpu[0], 1e-9)
         self._window_cpu = (wall_s, cpu)
         figures = self.timing.window(wall, self.pacer.skipped, self.pacer.late_ticks)
+        tick_hz = 1.0 / self.session.period_s if self.mode == 'realtime' else None
         ages = [None if t is None else (wall - t) * 1e-9
                 for t in (self.velocity_received_ns, self.profile_received_ns)]
         report = RunReport(
@@ -421,7 +426,7 @@ class GearSimNode(Drive, Node):
             velocity_age_s=ages[0], velocity_timeout_s=self.p['velocity_timeout_s'],
             profile_source=self.profile_source, profile_age_s=ages[1],
             recording=self.recorder.status,
-            inputs={key: port.counter.window(figures.span_s)
+            inputs={key: port.counter.window(wall, tick_hz)
                     for key, port in zip(INPUT_KEYS, self.ports)},
             clock_jumps=dict(self.clock_jumps), first_state_s=self._first_publish_s,
             started=self.pacer.started and self.pacer.index > 0,

@@ -12,10 +12,9 @@ non-finite and non-physical values raise :class:`ParameterError` naming key and 
 import dataclasses
 import math
 from pathlib import Path
+import re
 import sys
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
-
-import yaml
 
 from shimmy_ros.core.errors import brief, capped, ParameterError
 from shimmy_ros.core.physics.tire import TIRE_LAW_NAMES
@@ -55,13 +54,35 @@ PRE_TIRE_LAW_MEANING = {
 }
 
 
+#: How far beyond its plausible light-aircraft range a parameter is still accepted: a factor
+#: of 1000 either way spans every nose gear from a model aircraft to an airliner, and keeps
+#: every derived quantity of the model (:func:`derived_rates`) inside what the eigenvalue
+#: analysis resolves (see :data:`MAX_RATE`).
+ACCEPTED_FACTOR = 1e3
+
+
+def _accepted(constraint: str, plausible: Optional[Tuple[float, float]],
+              accepted: Optional[Tuple[float, float]]) -> Optional[Tuple[float, float]]:
+    """The closed interval of values accepted for a numeric parameter (None: not numeric)."""
+    if accepted is not None or constraint in (SWITCH, CHOICE):
+        return accepted
+    lo, hi = plausible
+    upper = hi * ACCEPTED_FACTOR
+    if constraint == POSITIVE:
+        return (lo / ACCEPTED_FACTOR, upper)
+    if constraint == NON_NEGATIVE:
+        return (0.0, upper)
+    raise ValueError(f'no accepted range for constraint {constraint!r}')   # a coding error
+
+
 def _field(symbol: str, unit: str, equations: str, constraint: str,
            description: str, plausible: Optional[Tuple[float, float]] = None,
-           choices: Optional[Tuple[str, ...]] = None):
+           choices: Optional[Tuple[str, ...]] = None,
+           accepted: Optional[Tuple[float, float]] = None):
     return dataclasses.field(metadata={
         'symbol': symbol, 'unit': unit, 'equations': equations,
         'constraint': constraint, 'description': description, 'plausible': plausible,
-        'choices': choices})
+        'choices': choices, 'accepted': _accepted(constraint, plausible, accepted)})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +94,8 @@ class GearParameters:
         'maximum take-off mass of the aircraft', (700.0, 1500.0))
     nose_gear_load_fraction: float = _field(
         '-', '1', 'section 2', FRACTION,
-        'share of the take-off weight carried by the nose gear (paper: 20 %)', (0.2, 0.2))
+        'share of the take-off weight carried by the nose gear (paper: 20 %)', (0.2, 0.2),
+        accepted=(1e-3, 1.0))
     unsprung_mass_kg: float = _field(
         'M_u', 'kg', '(14)', POSITIVE, 'wheel, tire and fork mass', (5.0, 20.0))
     wheel_radius_m: float = _field(
@@ -96,7 +118,7 @@ class GearParameters:
         (0.02, 0.10))
     rake_angle_rad: float = _field(
         'tau', 'rad', '(8), (10)-(14)', RAKE, 'strut rake angle',
-        (math.radians(5.0), math.radians(15.0)))
+        (math.radians(5.0), math.radians(15.0)), accepted=(0.0, math.radians(80.0)))
     gear_length_m: float = _field(
         'l_g', 'm', '(12), (18)', POSITIVE, 'landing gear length (attachment to axle)',
         (0.4, 1.0))
@@ -129,13 +151,15 @@ class GearParameters:
         'polar moment of inertia of the tire', (0.04, 0.2))
     tire_c1_n_per_rad: float = _field(
         'c_1', 'N/rad', '(9), (10)', FINITE,
-        'load-independent part of the cornering stiffness K_1 = c_1 + c_2 F_z0')
+        'load-independent part of the cornering stiffness K_1 = c_1 + c_2 F_z0',
+        accepted=(-1e8, 1e8))
     tire_c2_per_rad: float = _field(
         'c_2', '1/rad', '(9), (10)', NON_NEGATIVE,
         'cornering stiffness per unit vertical load', (8.0, 20.0))
     tire_c3_n_per_rad3: float = _field(
         'c_3', 'N/rad^3', '(9), (10)', NON_POSITIVE,
-        'cubic lateral force coefficient K_3 (negative: the force saturates)')
+        'cubic lateral force coefficient K_3 (negative: the force saturates)',
+        accepted=(-1e12, 0.0))
     gyroscopic_tilting: bool = _field(
         'M_z,psi', '-', '(5) -> (12), (14)', SWITCH,
         'gyroscopic couple of the wheel tilting at psi_dot (I_pw v/R psi_dot)')
@@ -154,15 +178,15 @@ class GearParameters:
     tire_friction_coefficient: float = _field(
         'mu', '1', '(10) magic_formula', POSITIVE,
         'tire-runway friction coefficient: the lateral force never exceeds mu F_z',
-        (0.1, 1.0))
+        (0.1, 1.0), accepted=(1e-3, 10.0))
     tire_shape_factor: float = _field(
         'C', '1', '(10) magic_formula', SHAPE,
         'Magic Formula shape factor: peak at B alpha = tan(pi / 2C), no reversal for C < 2',
-        (1.0, 1.6))
+        (1.0, 1.6), accepted=(1e-3, 1.999))
     torsional_freeplay_rad: float = _field(
         'f', 'rad', '(8)', NON_NEGATIVE,
         'torsional freeplay half-angle: the spring K_psi acts on a dead band of +/- f',
-        (0.0, math.radians(2.0)))
+        (0.0, math.radians(2.0)), accepted=(0.0, math.radians(45.0)))
     torsional_freeplay_smoothing_rad: float = _field(
         'w_f', 'rad', '(8)', POSITIVE,
         'width over which the freeplay dead band is rounded (smooth for the integrator)',
@@ -179,6 +203,7 @@ class GearParameters:
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _check_value(f, getattr(self, f.name))
+        check_derived(self)
 
     # Derived quantities -------------------------------------------------------------
 
@@ -260,16 +285,17 @@ def _check_value(f: dataclasses.Field, value: Any) -> None:
     if constraint == CHOICE:
         if not isinstance(value, str) or value not in f.metadata['choices']:
             raise ParameterError(f'gear parameter {f.name!r} must be one of '
-                                 f'{", ".join(f.metadata["choices"])}, got {value!r}')
+                                 f'{", ".join(f.metadata["choices"])}, got '
+                                 f'{_shown_value(value, names=True)}')
         return
     if constraint == SWITCH:
         if not isinstance(value, bool):
             raise ParameterError(f'gear parameter {f.name!r} must be true or false, '
-                                 f'got {value!r}')
+                                 f'got {_shown_value(value)}')
         return
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f'gear parameter {f.name!r} must be a number '
-                             f'({f.metadata["unit"]}), got {value!r}')
+                             f'({f.metadata["unit"]}), got {_shown_value(value)}')
     if not math.isfinite(value):
         raise ParameterError(f'gear parameter {f.name!r} must be finite, got {value!r}')
     ok = {
@@ -282,8 +308,110 @@ def _check_value(f: dataclasses.Field, value: Any) -> None:
         FINITE: True,
     }[constraint]
     if not ok:
-        raise ParameterError(f'gear parameter {f.name!r} must be {constraint} '
-                             f'({f.metadata["description"]}), got {value!r} {f.metadata["unit"]}')
+        raise ParameterError(f'gear parameter {f.name!r} must be {constraint}, got {value!r} '
+                             f'{f.metadata["unit"]}')
+    lo, hi = f.metadata['accepted']
+    if not lo <= value <= hi:
+        raise ParameterError(f'gear parameter {f.name!r} must be in [{lo:g}, {hi:g}] '
+                             f'{f.metadata["unit"]} (the range the model is analysed over), '
+                             f'got {value!r}')
+
+
+#: Largest coefficient of the linearised model (an entry of the Jacobian of eqs (8)-(18),
+#: 1/s or 1/s^2) the analysis accepts: its eigenvalues then carry an absolute error of about
+#: 1e-16 x 1e12 = 1e-4 1/s, so the sign of a growth rate (the critical velocity) is resolved.
+MAX_RATE = 1e12
+#: The top speed the derived rates are checked at, m/s (the analysis' default range end).
+RATE_CHECK_SPEED_M_S = 150.0
+
+
+def derived_rates(p: 'GearParameters', speed_m_s: float = RATE_CHECK_SPEED_M_S
+                  ) -> List[Tuple[str, float, Tuple[str, ...]]]:
+    """The magnitudes of the linearised model's coefficients (the Jacobian's entries).
+
+    ``(what, |value|, parameters it comes from)`` for each term of eqs (8), (12), (14), (15)
+    and (18) linearised about straight rolling (model.jacobian), at ``speed_m_s`` for the
+    speed-dependent (gyroscopic and slip) terms. Pure Python: computed for every parameter
+    set before any compiled code sees it.
+    """
+    tau, r, e, b = p.rake_angle_rad, p.wheel_radius_m, p.caster_length_m, \
+        p.attachment_vertical_arm_m
+    v = abs(speed_m_s)
+    k1 = abs(p.cornering_stiffness_n_per_rad)
+    a_tau = p.attachment_lateral_arm_m * tau
+    g_tilt = (p.wheel_polar_inertia_kg_m2 / r) * v
+    g_vert = (p.tire_polar_inertia_kg_m2 / (b * r)) * v
+    strut = max(p.strut_stiffness_n_per_m, p.strut_damping_n_s_per_m)
+    tire_v = max(p.tire_vertical_stiffness_n_per_m, p.tire_vertical_damping_n_s_per_m)
+    friction = p.torsional_friction_moment_nm / p.torsional_friction_smoothing_rad_s
+    iz, ix, mu, ms, sigma = (p.yaw_inertia_kg_m2, p.bending_inertia_kg_m2,
+                             p.unsprung_mass_kg, p.sprung_mass_kg, p.relaxation_length_m)
+    yaw = ('yaw_inertia_kg_m2',)
+    bend = ('bending_inertia_kg_m2',)
+    tire = ('tire_c1_n_per_rad', 'tire_c2_per_rad', 'aircraft_mass_kg',
+            'nose_gear_load_fraction')
+    return [
+        ('K_psi / I_z (eq 8)', p.torsional_stiffness_nm_per_rad / iz,
+         ('torsional_stiffness_nm_per_rad',) + yaw),
+        ('(C_psi + M_f / w_r) / I_z (eq 8)', (p.torsional_damping_nm_s_per_rad + friction) / iz,
+         ('torsional_damping_nm_s_per_rad', 'torsional_friction_moment_nm',
+          'torsional_friction_smoothing_rad_s') + yaw),
+        ('K_1 (R tau + e) / I_z (eq 8)', k1 * (r * tau + e) / iz,
+         tire + ('wheel_radius_m', 'rake_angle_rad', 'caster_length_m') + yaw),
+        ('A tau (K_t + K_s) / I_z (eq 8)', a_tau * (tire_v + strut) / iz,
+         ('attachment_lateral_arm_m', 'rake_angle_rad', 'tire_vertical_stiffness_n_per_m',
+          'strut_stiffness_n_per_m') + yaw),
+        ('gyroscopic I_pw v / (R I_z) (eq 6, 8)', max(g_tilt, g_vert) / iz,
+         ('wheel_polar_inertia_kg_m2', 'tire_polar_inertia_kg_m2', 'wheel_radius_m',
+          'attachment_vertical_arm_m') + yaw),
+        ('K_delta / I_x (eq 12)', max(p.bending_stiffness_nm_per_rad,
+                                      p.bending_damping_nm_s_per_rad) / ix,
+         ('bending_stiffness_nm_per_rad', 'bending_damping_nm_s_per_rad') + bend),
+        ('l_g K_1 / I_x (eq 12)', p.gear_length_m * k1 / ix, ('gear_length_m',) + tire + bend),
+        ('gyroscopic I_pw v / (R I_x) (eq 5, 12)', max(g_tilt, g_vert) / ix,
+         ('wheel_polar_inertia_kg_m2', 'tire_polar_inertia_kg_m2', 'wheel_radius_m') + bend),
+        ('(K_t + K_s) / M_u (eq 14)', (tire_v + strut) * (1.0 + a_tau) / mu,
+         ('tire_vertical_stiffness_n_per_m', 'strut_stiffness_n_per_m', 'unsprung_mass_kg')),
+        ('I_pw v / (R B M_u) (eq 14)', g_tilt / (b * mu),
+         ('wheel_polar_inertia_kg_m2', 'wheel_radius_m', 'attachment_vertical_arm_m',
+          'unsprung_mass_kg')),
+        ('K_s / M_s (eq 15)', strut / ms,
+         ('strut_stiffness_n_per_m', 'strut_damping_n_s_per_m', 'aircraft_mass_kg',
+          'nose_gear_load_fraction')),
+        ('(v + a + l_g) / sigma (eq 18)', (v + p.contact_patch_length_m + p.gear_length_m)
+         / sigma, ('relaxation_length_m', 'contact_patch_length_m', 'gear_length_m')),
+    ]
+
+
+def check_derived(p: 'GearParameters') -> None:
+    """Refuse a parameter set whose linearised model the analysis cannot resolve.
+
+    Every coefficient of :func:`derived_rates` must be finite and at most :data:`MAX_RATE`;
+    the error names the coefficient, its value and the parameters it comes from.
+    """
+    for what, value, names in derived_rates(p):
+        if not (math.isfinite(value) and value <= MAX_RATE):
+            raise ParameterError(
+                f'the gear cannot be analysed: {what} is {value:.3g}, more than {MAX_RATE:g} '
+                f'(from {", ".join(names)})', 'parameter_invalid')
+
+
+def check_value(name: str, value: Any) -> None:
+    """Check one value of a gear parameter alone (type, constraint, accepted range).
+
+    An integer is taken for a numeric field, as :func:`from_mapping` does. Raises
+    ParameterError (the same line a whole parameter set with this value would give).
+    """
+    if is_numeric(name) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    for f in dataclasses.fields(GearParameters):
+        if f.name == name:
+            _check_value(f, value)
+
+
+def accepted_range(name: str) -> Optional[Tuple[float, float]]:
+    """The closed interval of values accepted for a numeric gear parameter (else None)."""
+    return field_info(name)['accepted']
 
 
 def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearParameters:
@@ -298,8 +426,8 @@ def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearPara
     names = field_names()
     unknown = [k for k in values if k not in names]
     if unknown:
-        raise ParameterError(f'{source}: unknown gear parameter {brief(unknown[0])} '
-                             f'= {brief(values[unknown[0]])}')
+        raise ParameterError(f'{source}: unknown gear parameter {shown_key(unknown[0])}'
+                             f'{did_you_mean(unknown[0])}')
     missing = [n for n in names if n not in values]
     if missing:
         raise ParameterError(f'{source}: missing gear parameter {missing[0]!r}'
@@ -313,7 +441,7 @@ def from_mapping(values: Mapping[str, Any], source: str = 'mapping') -> GearPara
     try:
         return GearParameters(**converted)
     except ParameterError as exc:
-        raise ParameterError(f'{source}: {exc}') from None
+        raise ParameterError(capped(f'{source}: {exc}'), exc.kind) from None
 
 
 def from_recorded(values: Mapping[str, Any], source: str = 'recording') -> GearParameters:
@@ -338,21 +466,71 @@ MODEL_NAME = 'dsj2023'
 MAX_PARAMETER_FILE_BYTES = 1024 * 1024
 
 
+#: A key that has this form is named in error messages; any other is not quoted (a path that
+#: names a file of secrets must not print them: keys of a gear file are snake_case names).
+_NAME_FORM = re.compile(r'^[a-z][a-z0-9_]{0,63}$')
+
+
+def shown_key(key: Any) -> str:
+    """A key for an error message: quoted when it has the form of a parameter name."""
+    if isinstance(key, str) and _NAME_FORM.match(key):
+        return repr(key)
+    return f'(a key of {len(key)} characters that is no parameter name)' if \
+        isinstance(key, str) else f'(a key of type {type(key).__name__})'
+
+
+def did_you_mean(name: Any) -> str:
+    """`` (did you mean X?)`` for the gear parameter closest to ``name``, or nothing."""
+    import difflib
+    if not isinstance(name, str):
+        return ''
+    found = difflib.get_close_matches(name[:128], field_names(), n=1, cutoff=0.6)
+    return f' (did you mean {found[0]}?)' if found else ''
+
+
+def _shown_value(value: Any, names: bool = False) -> str:
+    """A value for an error message, never a file's content.
+
+    Numbers, booleans and short number-like strings as they are (and, with ``names``, short
+    snake_case names: a mistyped choice), anything else by its kind.
+    """
+    if names and isinstance(value, str) and re.match(r'^[A-Za-z][A-Za-z0-9_]{0,31}$', value):
+        return repr(value)
+    if value is None or isinstance(value, (bool, float)) or (
+            isinstance(value, int) and value.bit_length() <= 64):
+        return repr(value)
+    if isinstance(value, str) and re.match(r'^[0-9eE.+-]{1,24}$', value):
+        return repr(value)
+    return _kind_of(value)
+
+
+def _kind_of(value: Any) -> str:
+    """What a value is, without its content."""
+    if isinstance(value, str):
+        return f'a string of {len(value)} characters'
+    if isinstance(value, (list, dict)):
+        return f'a {"list" if isinstance(value, list) else "mapping"} of {len(value)}'
+    if isinstance(value, int) and not isinstance(value, bool):
+        return f'an integer of {value.bit_length()} bits'
+    return 'nothing' if value is None else type(value).__name__
+
+
 def _plain_values(data: Any, source: str) -> Dict[str, Any]:
     """A parsed parameter file as a flat mapping of short names to scalars (checked)."""
     if not isinstance(data, dict):
         raise ParameterError(f'{source}: expected a mapping of gear parameters, got '
-                             f'{type(data).__name__}')
-    for key, value in data.items():
-        if not isinstance(key, str) or len(key) > 128:
-            raise ParameterError(f'{source}: a key is not a parameter name: {brief(key)}')
+                             f'{_kind_of(data) if data is not None else "nothing"}')
+    for index, (key, value) in enumerate(data.items()):
+        if not isinstance(key, str) or not _NAME_FORM.match(key):
+            raise ParameterError(f'{source}: key {index + 1} of the mapping is not a parameter '
+                                 f'name {shown_key(key)}{did_you_mean(key)}')
         if isinstance(value, bool) or isinstance(value, float) or (
-                isinstance(value, str) and len(value) <= 256):
+                isinstance(value, str) and len(value) <= 64):
             continue
         if isinstance(value, int) and value.bit_length() <= 64:
             continue
         raise ParameterError(f'{source}: {key!r} must be a number, true/false or a short name, '
-                             f'got {brief(value)}')
+                             f'got {_kind_of(value)}')
     return data
 
 
@@ -365,21 +543,17 @@ def load_parameters(path: Optional[Path] = None) -> GearParameters:
     Anything else raises ParameterError with one line naming the file and the key.
     """
     from shimmy_ros.core.formats.text import read_text
+    from shimmy_ros.core.formats.yaml_strict import load_strict_yaml
     path = Path(path) if path is not None else default_parameter_file()
     text = read_text(path, MAX_PARAMETER_FILE_BYTES, 'gear parameter file', ParameterError)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{path}: not valid YAML: {capped(exc, 200)}') from None
-    except (ValueError, RecursionError, OverflowError, MemoryError) as exc:
-        raise ParameterError(f'{path}: not a parameter file ({type(exc).__name__}: '
-                             f'{capped(exc, 120)})') from None
-    values = dict(_plain_values(data if data is not None else {}, str(path)))
+    source = capped(str(path), 200)
+    data = load_strict_yaml(text, source, ParameterError, max_depth=4)
+    values = dict(_plain_values(data if data is not None else {}, source))
     model = values.pop(MODEL_KEY, MODEL_NAME)
     if model != MODEL_NAME:
-        raise ParameterError(f'{path}: model {brief(model)} is not the 5-DOF {MODEL_NAME} gear '
-                             f'this reads (shimmy_stability --chart reads every model)')
-    return from_mapping(values, source=str(path))
+        raise ParameterError(f'{source}: model {brief(model)} is not the 5-DOF {MODEL_NAME} '
+                             f'gear this reads (shimmy_stability --chart reads every model)')
+    return from_mapping(values, source=source)
 
 
 def shipped_file(name: str) -> Path:

@@ -8,9 +8,8 @@ that maps a model name to code.
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
-import yaml
 
-from shimmy_ros.core.errors import brief, ParameterError
+from shimmy_ros.core.errors import brief, capped, ParameterError
 from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
 from shimmy_ros.core.plants.dsj2023 import Dsj2023
 from shimmy_ros.core.plants.somieski1997 import Somieski1997
@@ -56,10 +55,8 @@ def load_file(path: Optional[Path], model: Optional[str] = None) -> Tuple[Plant,
     from shimmy_ros.core.physics import parameters as gear
     text = read_text(Path(path), gear.MAX_PARAMETER_FILE_BYTES, 'gear parameter file',
                      ParameterError)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise ParameterError(f'{path}: not valid YAML') from None
+    from shimmy_ros.core.formats.yaml_strict import load_strict_yaml
+    data = load_strict_yaml(text, capped(str(path), 200), ParameterError, max_depth=4)
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ParameterError(f'{path}: expected a mapping of gear parameters')
