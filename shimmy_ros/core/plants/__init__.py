@@ -8,7 +8,6 @@ that maps a model name to code.
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
-
 from shimmy_ros.core.errors import brief, capped, ParameterError
 from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
 from shimmy_ros.core.plants.dsj2023 import Dsj2023
