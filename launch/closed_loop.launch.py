@@ -15,7 +15,9 @@ those of the closed loop.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -61,5 +63,11 @@ def generate_launch_description():
             'input_topic': 'sensors/imu',
             'input_type': 'imu',
             'command_topic': 'actuator/command',
+            'exit_with_plant': True,
         }])
-    return LaunchDescription(arguments + [plant, damper])
+    # the pair ends with the plant's run (duration:=...): the damper leaves when its input
+    # topic has lost its publisher, and the plant's exit shuts the launch down
+    end = RegisterEventHandler(OnProcessExit(
+        target_action=plant,
+        on_exit=[EmitEvent(event=Shutdown(reason='gear_sim ended its run'))]))
+    return LaunchDescription(arguments + [plant, damper, end])

@@ -335,3 +335,19 @@ def test_the_damper_refuses_bad_parameters_in_one_line_and_names_typos(tmp_path)
     assert 'ignored parameter gain_nm_per_rad = 3: shimmy_damper has no such parameter (did ' \
            'you mean gain_nm_s_per_rad?)' in typo.log()
     assert 'limit 5 N m' in typo.log()                    # an int for a double is taken
+
+
+def test_the_damper_leaves_with_the_plant_at_the_end_of_a_lockstep_run(tmp_path):
+    # what the lockstep launch relies on: gear_sim ends its run, the damper follows
+    node, ns = start_gear_sim(tmp_path, LOCKSTEP + ('duration_s:=2.0', 'record:=false'))
+    damper = start_damper(tmp_path, ns, 'gain_nm_s_per_rad:=10.0', 'exit_with_plant:=true',
+                          'plant_gone_s:=0.5')
+    try:
+        assert node.proc.wait(120.0) == 0, node.log()
+        # it exits by itself with status 0 (the wait is a bound against a hang, not a timing
+        # target: it needs plant_gone_s after the plant's publisher left the graph)
+        assert damper.proc.wait(30.0) == 0, damper.log()
+        assert 'the plant left' in damper.log()
+    finally:
+        node.stop(signal.SIGKILL)
+        damper.stop(signal.SIGKILL)

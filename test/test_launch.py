@@ -111,3 +111,42 @@ def test_the_launch_file_is_installed():
     setup = (REPO / 'setup.py').read_text()
     assert "glob('launch/*.launch.py')" in setup and 'share/{PACKAGE}/launch' in setup
     assert 'launch_ros' in (REPO / 'package.xml').read_text()
+
+
+def test_the_pair_ends_with_the_plants_run():
+    """The plant's exit shuts the launch down, and the damper leaves with the plant.
+
+    (OnProcessExit on the plant's Node action emitting Shutdown; the damper's
+    exit_with_plant, whose behaviour test_hil_node checks with the two real processes.)
+    """
+    tree = ast.parse(LAUNCH.read_text())
+    assigned = {node.targets[0].id: node.value for node in ast.walk(tree)
+                if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name)}
+    plant = next(name for name, value in assigned.items() if isinstance(value, ast.Call)
+                 and _call_name(value) == 'Node'
+                 and ast.literal_eval(_keywords(value)['executable']) == 'gear_sim')
+    handlers = [c for c in ast.walk(tree) if isinstance(c, ast.Call)
+                and _call_name(c) == 'OnProcessExit']
+    assert len(handlers) == 1
+    keywords = _keywords(handlers[0])
+    assert isinstance(keywords['target_action'], ast.Name) and \
+        keywords['target_action'].id == plant
+    (emit,) = keywords['on_exit'].elts
+    assert _call_name(emit) == 'EmitEvent'
+    assert _call_name(_keywords(emit)['event']) == 'Shutdown'
+    # the handler is registered in the description returned
+    returned = next(n for n in ast.walk(tree) if isinstance(n, ast.Return))
+    names = {n.id for n in ast.walk(returned) if isinstance(n, ast.Name)}
+    registered = next(name for name, value in assigned.items() if isinstance(value, ast.Call)
+                      and _call_name(value) == 'RegisterEventHandler')
+    assert registered in names and plant in names
+    # the imports name launch's real modules
+    imports = {(n.module, a.name) for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+               for a in n.names}
+    assert {('launch.actions', 'EmitEvent'), ('launch.actions', 'RegisterEventHandler'),
+            ('launch.event_handlers', 'OnProcessExit'), ('launch.events', 'Shutdown')} <= imports
+    _, nodes = _launch_file()
+    damper = next(n for n in nodes if ast.literal_eval(n['executable']) == 'shimmy_damper')
+    (parameters,) = damper['parameters'].elts
+    params = {ast.literal_eval(k): v for k, v in zip(parameters.keys, parameters.values)}
+    assert ast.literal_eval(params['exit_with_plant']) is True

@@ -54,7 +54,7 @@ STATUS_SUFFIX = ': damper'
 class DamperNode(Node):
     """The shimmy_damper node (see the module docstring)."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, done=None, **kwargs):
         super().__init__('shimmy_damper', **kwargs)
         self.log = self.get_logger()
         self.p = node_params.declare_node_params(self, DAMPER_PARAMS)
@@ -99,6 +99,12 @@ class DamperNode(Node):
         self.add_post_set_parameters_callback(self._apply)
         self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._done = done
+        self._plant_seen = False
+        self._plant_gone_at: Optional[float] = None
+        if self.p['exit_with_plant'] and done is not None:
+            self.create_timer(0.1, self._watch_plant,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.log.info(f'shimmy_ros {__version__}: shimmy damper M_a = -K r, K = '
                       f'{self.damper.gain_nm_s_per_rad:g} N m s/rad, limit '
                       f'{self.damper.torque_limit_nm:g} N m; reads {self.p["input_type"]} on '
@@ -107,6 +113,21 @@ class DamperNode(Node):
 
     def _resolved(self, topic: str) -> str:
         return self.resolve_topic_name(topic)
+
+    def _watch_plant(self) -> None:
+        """exit_with_plant: end the node once the input topic lost its last publisher."""
+        if self.count_publishers(self._resolved(self.p['input_topic'])) > 0:
+            self._plant_seen, self._plant_gone_at = True, None
+            return
+        if not self._plant_seen or self._done.done():
+            return
+        now = time.monotonic()
+        if self._plant_gone_at is None:
+            self._plant_gone_at = now
+        elif now - self._plant_gone_at >= self.p['plant_gone_s']:
+            self.log.info(f'the plant left ({self._resolved(self.p["input_topic"])} has had no '
+                          f'publisher for {self.p["plant_gone_s"]:g} s): exiting')
+            self._done.set_result(True)
 
     # the loop ------------------------------------------------------------------------------
 
@@ -253,10 +274,11 @@ class _Downstream:
 def main(args=None) -> int:
     """Entry point of ``shimmy_damper`` (``ros2 run shimmy_ros shimmy_damper``).
 
-    SIGINT and SIGTERM end it with exit status 0 (between callbacks); parameters that do not
-    allow a start: one line, exit status 2.
+    SIGINT and SIGTERM end it with exit status 0 (between callbacks), and so does the
+    plant's leaving with ``exit_with_plant``; parameters that do not allow a start: one line,
+    exit status 2.
     """
-    return run_node('shimmy_damper', lambda done: DamperNode(), args)
+    return run_node('shimmy_damper', lambda done: DamperNode(done), args)
 
 
 if __name__ == '__main__':

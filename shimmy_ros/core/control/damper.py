@@ -48,6 +48,11 @@ DAMPER_PARAMS = [
               'not watched'),
     NodeParam('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s',
               limits=(0.05, 3600.0)),
+    NodeParam('exit_with_plant', False, 'exit (status 0) when the plant leaves: the input '
+              'topic had a publisher and has had none for plant_gone_s (the end of a lockstep '
+              "run; the launch file's lockstep pair ends so)"),
+    NodeParam('plant_gone_s', 1.0, 'exit_with_plant: how long the input topic must be without '
+              'a publisher, s', limits=(0.05, 3600.0)),
 ]
 
 
