@@ -13,16 +13,22 @@ import time
 
 from shimmy_ros import __version__
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.tools.common import Parser, run_tool, say
+from shimmy_ros.core.study import clusters
+from shimmy_ros.tools.common import number, Parser, run_tool, say
 
 EPILOG = """examples:
   shimmy_study mass_damper.yaml -o mass_damper/          # all cores of this machine
   shimmy_study tolerances.yaml -o mc/ --workers 1         # in this process, no cluster
   shimmy_study tolerances.yaml -o mc/ --resume            # complete an interrupted study
   shimmy_study tolerances.yaml --check                    # validate, print the plan only
-  dask scheduler --host HOST &                            # on a cluster (see the README):
+  dask scheduler --host HOST &                            # on a cluster (docs/study_cluster.md):
   dask worker tcp://HOST:8786 --nthreads 1 --nworkers 8 &
   shimmy_study tolerances.yaml -o mc/ --scheduler tcp://HOST:8786
+  shimmy_study tolerances.yaml -o mc/ --scheduler-file ~/scheduler.json
+  shimmy_study tolerances.yaml -o mc/ --cluster slurm --jobs 4 --cores 8 --walltime 02:00:00
+  shimmy_study tolerances.yaml -o mc/ --array > job.sh     # a job array, no scheduler:
+  sbatch job.sh                                           # each task: --chunk $SLURM_ARRAY_TASK_ID
+  shimmy_study tolerances.yaml -o mc/ --resume            # then assemble
 
 specification (YAML):
   name: damper_tolerances
@@ -38,6 +44,8 @@ specification (YAML):
                {time_domain: {duration_s: 10, speed: {constant_m_s: 20},
                               runway: {kind: iso8608, class: C}}}]
   reference_speed_m_s: 25.0                  # P(shimmy below it)
+  cluster: {system: slurm, cores: 8, memory: 16GB, walltime: '02:00:00', queue: batch,
+            account: proj42, jobs: 4, prologue: ['module load python']}   # optional
 quantities: critical_velocity, onset_mode, spectral_abscissa, time_domain,
   limit_cycle_amplitude ({limit_cycle_amplitude: {speed_m_s: 20.0}}: the stable shimmy cycle)
 """
@@ -59,6 +67,26 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
                        help='an existing Dask scheduler; its workers need shimmy_ros '
                             f'{__version__}')
+    where.add_argument('--scheduler-file', type=Path, metavar='PATH',
+                       help='the scheduler file of a running Dask scheduler (dask scheduler '
+                            '--scheduler-file, dask-mpi)')
+    where.add_argument('--cluster', choices=clusters.BATCH_SYSTEMS,
+                       help='start workers as batch jobs through dask-jobqueue (options: the '
+                            "spec's cluster: section and --jobs, --cores, ...)")
+    where.add_argument('--chunk', type=_index, metavar='I',
+                       help='compute chunk I only, in this process, no scheduler (a task of '
+                            'a job array; --resume assembles)')
+    where.add_argument('--array', action='store_true',
+                       help='print the job-array script that runs every chunk (system: '
+                            "the spec's cluster.system, default slurm)")
+    batch = parser.add_argument_group("batch-system options (override the spec's cluster:)")
+    batch.add_argument('--jobs', type=_count('--jobs', 10000), help='batch jobs to submit')
+    batch.add_argument('--cores', type=_count('--cores', 1024),
+                       help='worker processes per job (one thread each)')
+    batch.add_argument('--memory', help='memory per job, e.g. 16GB')
+    batch.add_argument('--walltime', help='wall time per job, e.g. 02:00:00')
+    batch.add_argument('--queue', help='queue or partition')
+    batch.add_argument('--account', help='account or project')
     parser.add_argument('--chunk-size', type=int, default=None, metavar='SAMPLES',
                         help='samples per chunk (default: about 2 s of work per chunk)')
     parser.add_argument('--keep-chunks', action='store_true',
@@ -69,6 +97,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--version', action='version', version=f'shimmy_ros {__version__}')
     return parser
+
+
+def _index(text: str) -> int:
+    return int(number(text, '--chunk', 0, 10 ** 9, integer=True))
+
+
+def _count(name: str, hi: int):
+    return lambda text: int(number(text, name, 1, hi, integer=True))
 
 
 def _plan(spec, chunk_size, execution) -> str:
@@ -93,18 +129,39 @@ def _main(args, argv) -> int:
         raise ShimmyError(f'--chunk-size must be at least 1, got {args.chunk_size}')
     if args.workers is not None and args.workers < 1:
         raise ShimmyError(f'--workers must be at least 1, got {args.workers}')
+    overrides = {'system': args.cluster, 'jobs': args.jobs, 'cores': args.cores,
+                 'memory': args.memory,
+                 'walltime': args.walltime, 'queue': args.queue, 'account': args.account}
+    batch = clusters.cluster_options(spec.cluster, overrides)
+    scheduler = None
+    if args.scheduler is not None:
+        scheduler = clusters.parse_address(args.scheduler)
+    elif args.scheduler_file is not None:
+        scheduler = clusters.read_scheduler_file(args.scheduler_file)
     if args.check:
         print(describe(spec))
         print(_plan(spec, args.chunk_size, execution))
         return 0
     out = args.out if args.out is not None else Path('shimmy_studies') / spec.name
+    if args.array:
+        size = args.chunk_size or execution.auto_chunk_size(spec)
+        n = len(execution.chunk_ranges(spec.samples, size))
+        print(clusters.array_script(batch, str(args.spec.resolve()), str(out.resolve()), n,
+                                    size), end='')
+        return 0
+    if args.chunk is not None:
+        a, b, computed = execution.run_one_chunk(spec, out, args.chunk, args.chunk_size)
+        print(f'chunk {args.chunk}: samples {a}-{b - 1} '
+              f'{"computed" if computed else "already there (verified)"} in {out}')
+        return 0
     if not args.quiet:
         print(describe(spec), file=sys.stderr)
         print(_plan(spec, args.chunk_size, execution), file=sys.stderr)
     try:
         run = execution.run_study(
-            spec, out, execution.executor_factory(args.scheduler, args.workers,
-                                                  spec.cost_s() * spec.samples),
+            spec, out, execution.executor_factory(scheduler, args.workers,
+                                                  spec.cost_s() * spec.samples,
+                                                  batch if args.cluster else None),
             resume=args.resume, chunk_size=args.chunk_size, progress=not args.quiet,
             keep_chunks=args.keep_chunks)
     except KeyboardInterrupt:

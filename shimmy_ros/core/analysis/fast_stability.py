@@ -62,17 +62,32 @@ class Onset(enum.IntEnum):
     FALLBACK = 3              #: a check failed: the reference function is used (internal)
 
 
+#: Sets per compiled call of the batched searches (a fraction of a second of work: the
+#: interpreter sees a Ctrl-C between calls, never inside one).
+BATCH = 256
+
+
 @njit
 def _abscissa(v, c):
     return np.linalg.eigvals(model.jacobian(v, c).astype(np.complex128)).real.max()
 
 
+#: Bounds of the balancing iteration (LAPACK's gebal converges in a few sweeps; a matrix
+#: with entries near the ends of the float range could otherwise loop for ever).
+_BALANCE_SWEEPS = 64
+_BALANCE_SCALINGS = 256
+
+
 @njit
 def _balance(a):
-    """Scale rows and columns of ``a`` in place by powers of 2 (a diagonal similarity)."""
+    """Scale rows and columns of ``a`` in place by powers of 2 (a diagonal similarity).
+
+    Bounded: at most _BALANCE_SWEEPS sweeps, each scaling factor within 2^(+-256), rows
+    or columns with non-finite or zero norms left alone; the result is a similarity
+    whether or not the iteration converged.
+    """
     n = a.shape[0]
-    done = False
-    while not done:
+    for _ in range(_BALANCE_SWEEPS):
         done = True
         for i in range(n):
             col = 0.0
@@ -81,14 +96,18 @@ def _balance(a):
                 if k != i:
                     col += abs(a[k, i])
                     row += abs(a[i, k])
-            if col == 0.0 or row == 0.0:
+            if not (col > 0.0 and row > 0.0 and col < math.inf and row < math.inf):
                 continue
             total = col + row
             f = 1.0
-            while col < row / 2.0:
+            for _ in range(_BALANCE_SCALINGS):
+                if not col < row / 2.0:
+                    break
                 f *= 2.0
                 col *= 4.0
-            while col > row * 2.0:
+            for _ in range(_BALANCE_SCALINGS):
+                if not col > row * 2.0:
+                    break
                 f /= 2.0
                 col /= 4.0
             if (col + row) / f < 0.95 * total:
@@ -96,6 +115,8 @@ def _balance(a):
                 for k in range(n):
                     a[i, k] /= f
                     a[k, i] *= f
+        if done:
+            break
 
 
 @njit
@@ -479,7 +500,10 @@ def critical_velocities(coefficients: np.ndarray,
     coefs = np.ascontiguousarray(coefficients, dtype=float).reshape(-1, model.N_COEFS)
     grid = search_grid(speed_range_m_s, grid_step_m_s)
     rng = (float(grid[0]), float(grid[-1]))
-    out = _critical_batch(coefs, grid, float(xtol_m_s), _TORSION, _LATERAL)
+    out = np.empty((coefs.shape[0], 5))
+    for a in range(0, coefs.shape[0], BATCH):       # Ctrl-C is seen between batches
+        out[a:a + BATCH] = _critical_batch(coefs[a:a + BATCH], grid, float(xtol_m_s),
+                                           _TORSION, _LATERAL)
     onset = out[:, 2].astype(np.int64)
     fallback = np.flatnonzero(onset == Onset.FALLBACK)
     for i in fallback:
@@ -513,7 +537,11 @@ def critical_velocity_fast(params: GearParameters,
 def spectral_abscissae(coefficients: np.ndarray, speeds_m_s: Sequence[float]) -> np.ndarray:
     """Largest eigenvalue real part of each packed set at each speed, (n_sets, n_speeds), 1/s."""
     coefs = np.ascontiguousarray(coefficients, dtype=float).reshape(-1, model.N_COEFS)
-    return _abscissa_batch(coefs, np.ascontiguousarray(speeds_m_s, dtype=float))
+    speeds = np.ascontiguousarray(speeds_m_s, dtype=float)
+    out = np.empty((coefs.shape[0], speeds.shape[0]))
+    for a in range(0, coefs.shape[0], BATCH):
+        out[a:a + BATCH] = _abscissa_batch(coefs[a:a + BATCH], speeds)
+    return out
 
 
 def onset_modes(coefficients: np.ndarray, speeds_m_s: np.ndarray) -> np.ndarray:

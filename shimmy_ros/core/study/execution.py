@@ -15,6 +15,7 @@
   computes only the chunks that are missing; then assembles the results file.
 """
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -27,8 +28,9 @@ from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 
 from shimmy_ros import __version__
-from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.core.errors import brief, ShimmyError
 from shimmy_ros.core.progress import Progress
+from shimmy_ros.core.study import clusters
 from shimmy_ros.core.study import results
 from shimmy_ros.core.study import spec as study_spec
 from shimmy_ros.core.study.spec import StudySpec
@@ -99,8 +101,16 @@ def compute_chunk(payload: dict, start: int, stop: int) -> dict:
     columns = {'sample_index': chunk.indices}
     for j, name in enumerate(spec.varied):
         columns[name] = chunk.values[:, j]
-    for q in spec.quantities:
-        columns.update(q.compute(chunk))
+    try:
+        with np.errstate(all='ignore'):
+            for q in spec.quantities:
+                columns.update(q.compute(chunk))
+    except ShimmyError:
+        raise
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        raise StudyError(f'samples {start}-{stop - 1}: the analysis failed '
+                         f'({type(exc).__name__}: {brief(str(exc), 80)}): a varied value the '
+                         f'model cannot take?') from None
     fallbacks = chunk.critical().fallbacks if chunk.computed_critical else 0
     return {'start': start, 'stop': stop, 'columns': columns, 'fallbacks': fallbacks,
             'seconds': time.perf_counter() - t0, 'cpu_s': time.process_time() - cpu0,
@@ -128,6 +138,16 @@ class SerialExecutor:
         """Yield each chunk's result."""
         for start, stop in ranges:
             yield compute_chunk(payload, start, stop)
+
+
+def _temporary_security():
+    """Dask TLS security with a key and certificate made for this run (in memory only)."""
+    from distributed.security import Security
+    try:
+        return Security.temporary()
+    except ImportError:
+        raise StudyError('the local cluster is authenticated by TLS, which needs the '
+                         'cryptography package (pip install cryptography)') from None
 
 
 def _worker_version() -> str:
@@ -161,43 +181,73 @@ def local_cluster_config() -> dict:
 
 
 class DaskExecutor:
-    """Runs the chunks as Dask tasks, on a cluster at ``scheduler`` or on a LocalCluster.
+    """Runs the chunks as Dask tasks: on a LocalCluster, an existing scheduler or a batch system.
 
-    The LocalCluster (``scheduler=None``) has ``workers`` processes with one thread each,
-    listens on 127.0.0.1 only and has no dashboard; it is stopped on exit. Its log is
-    silenced (workers log a failed heartbeat when the cluster stops): errors of the tasks
-    reach the client through their futures.
+    * ``scheduler=None, cluster=None``: a LocalCluster of ``workers`` processes with one
+      thread each, on 127.0.0.1 only, no dashboard, stopped on exit, and authenticated:
+      TLS with temporary credentials (``Security.temporary()``, a key and certificate
+      made for this run and held in memory), so another local process cannot connect to
+      its scheduler or workers and run code in them. Its log is silenced (workers log a
+      failed heartbeat when the cluster stops): task errors reach the client through
+      their futures.
+    * ``scheduler``: the address of a running scheduler (checked by :func:`clusters.probe`
+      first: a non-Dask peer is refused within :data:`clusters.CONNECT_TIMEOUT_S`).
+    * ``cluster``: :class:`clusters.ClusterOptions` of a batch system (dask-jobqueue, its
+      jobs submitted on enter and cancelled on exit); TLS with temporary credentials too.
     """
 
     def __init__(self, scheduler: Optional[str] = None, workers: Optional[int] = None,
-                 connect_timeout_s: float = 30.0):
+                 connect_timeout_s: float = clusters.CONNECT_TIMEOUT_S, cluster=None,
+                 wait_workers_s: float = 600.0):
         self.scheduler = scheduler
         self.requested_workers = workers
         self.connect_timeout_s = connect_timeout_s
-        self.kind = 'scheduler' if scheduler else 'local_cluster'
+        self.batch = cluster
+        self.wait_workers_s = wait_workers_s
+        self.kind = 'scheduler' if scheduler else (
+            f'{cluster.system}_cluster' if cluster is not None else 'local_cluster')
         self.client = None
         self.cluster = None
         self.workers = 0
         self.address = scheduler
 
     def __enter__(self):
-        from distributed import Client, LocalCluster
+        import dask
+        from distributed import Client
+        timeouts = {'distributed.comm.timeouts.connect': f'{self.connect_timeout_s}s'}
         try:
             if self.scheduler:
-                self.client = Client(self.scheduler, timeout=self.connect_timeout_s)
+                clusters.probe(self.scheduler, self.connect_timeout_s)
+                with dask.config.set(timeouts):
+                    self.client = Client(self.scheduler, timeout=self.connect_timeout_s)
+            elif self.batch is not None:
+                security = _temporary_security()
+                with dask.config.set(local_cluster_config()):
+                    self.cluster = clusters.jobqueue_cluster(self.batch, security)
+                self.cluster.scale(jobs=self.batch.jobs)
+                self.client = Client(self.cluster, security=security)
+                self.address = self.cluster.scheduler_address
+                self.client.wait_for_workers(1, timeout=self.wait_workers_s)
             else:
-                import dask
+                from distributed import LocalCluster
+                security = _temporary_security()
                 n = self.requested_workers or os.cpu_count() or 1
                 with dask.config.set(local_cluster_config()):
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=1,
                                                 processes=True, host='127.0.0.1',
+                                                protocol='tls', security=security,
                                                 dashboard_address=None,
                                                 silence_logs=logging.CRITICAL)
-                self.client = Client(self.cluster)
+                self.client = Client(self.cluster, security=security)
                 self.address = self.cluster.scheduler_address
-        except (OSError, TimeoutError) as exc:
+        except ShimmyError:
             self.__exit__(None, None, None)
-            raise StudyError(f'cannot reach the Dask scheduler {self.scheduler}: {exc}') from None
+            raise
+        except (OSError, TimeoutError, ValueError) as exc:
+            self.__exit__(None, None, None)
+            where = self.scheduler or self.kind.replace('_', ' ')
+            raise StudyError(f'cannot reach the Dask scheduler ({where}): '
+                             f'{type(exc).__name__}: {brief(str(exc), 160)}') from None
         versions = self.client.run(_worker_version)
         wrong = {w: v for w, v in versions.items() if v != __version__}
         if wrong:
@@ -277,10 +327,57 @@ class RunReport:
     assemble_s: float
 
 
+MANIFEST_FORMAT = 'shimmy_ros.study/1'
+#: Largest manifest accepted, bytes (it holds the normalised specification).
+MAX_MANIFEST_BYTES = 64 << 20
+
+
 def _manifest(spec: StudySpec, chunk_size: int) -> dict:
-    return {'format': 'shimmy_ros.study/1', 'name': spec.name, 'spec_sha256': spec.sha256(),
+    return {'format': MANIFEST_FORMAT, 'name': spec.name, 'spec_sha256': spec.sha256(),
             'samples': spec.samples, 'chunk_size': chunk_size,
             'package_version': __version__, 'spec': spec.normalized}
+
+
+def read_manifest(directory: Path, spec: StudySpec) -> int:
+    """Verify the manifest of a study directory against ``spec``; return its chunk size.
+
+    The manifest must be a regular file (no link), JSON of this format, its own
+    specification must have the digest it records, and that digest must be ``spec``'s.
+    """
+    import json
+    path = Path(directory) / results.MANIFEST
+    try:
+        manifest = json.loads(results.read_regular(path, MAX_MANIFEST_BYTES))
+    except results.Unusable as exc:
+        raise StudyError(f'{path}: unusable study manifest: {exc}') from None
+    except (ValueError, RecursionError):
+        raise StudyError(f'{path}: the study manifest is not JSON (damaged?)') from None
+    if not isinstance(manifest, dict) or manifest.get('format') != MANIFEST_FORMAT:
+        raise StudyError(f'{path}: not a study manifest of format {MANIFEST_FORMAT}')
+    sha = manifest.get('spec_sha256')
+    size = manifest.get('chunk_size')
+    if not isinstance(sha, str) or not isinstance(size, int) or isinstance(size, bool) or \
+            not 1 <= size <= study_spec.MAX_SAMPLES:
+        raise StudyError(f'{path}: damaged study manifest (spec_sha256 or chunk_size)')
+    if sha != spec.sha256():
+        raise StudyError(f'{directory} holds a study of another specification (digest '
+                         f'{brief(sha, 16)}, this one {spec.sha256()[:12]}): it cannot be '
+                         f'resumed with this one')
+    text = json.dumps(manifest.get('spec'), sort_keys=True, separators=(',', ':'))
+    import hashlib
+    if hashlib.sha256(text.encode()).hexdigest() != sha or \
+            manifest.get('samples') != spec.samples:
+        raise StudyError(f'{path}: the manifest was changed after it was written (its '
+                         f'specification does not have the digest it records)')
+    return size
+
+
+def _exists(path: Path) -> bool:
+    try:
+        os.lstat(path)
+        return True
+    except FileNotFoundError:
+        return False
 
 
 def prepare_directory(spec: StudySpec, directory: Path, resume: bool,
@@ -292,27 +389,22 @@ def prepare_directory(spec: StudySpec, directory: Path, resume: bool,
     """
     directory = Path(directory)
     manifest_path = directory / results.MANIFEST
-    if manifest_path.is_file():
-        import json
-        try:
-            manifest = json.loads(manifest_path.read_text(encoding='utf-8'))
-        except (OSError, ValueError) as exc:
-            raise StudyError(f'{manifest_path}: unreadable study manifest: {exc}') from None
+    if _exists(manifest_path):
         if not resume:
-            raise StudyError(f'{directory} already holds a study ({manifest.get("name")!r}): '
-                             f'pass --resume to complete it, or choose another directory')
-        if manifest.get('spec_sha256') != spec.sha256():
-            raise StudyError(f'{directory} holds a study of another specification (digest '
-                             f'{str(manifest.get("spec_sha256"))[:12]}, this one '
-                             f'{spec.sha256()[:12]}): it cannot be resumed with this one')
-        stored = int(manifest['chunk_size'])
+            raise StudyError(f'{directory} already holds a study: pass --resume to complete '
+                             f'it, or choose another directory')
+        stored = read_manifest(directory, spec)
         if chunk_size is not None and chunk_size != stored:
             raise StudyError(f'--chunk-size {chunk_size} differs from the {stored} the study in '
                              f'{directory} was started with')
+        try:
+            results.chunk_folder(directory)
+        except results.Unusable as exc:
+            raise StudyError(str(exc)) from None
         return stored, False
-    if directory.exists() and any(directory.iterdir()):
-        raise StudyError(f'{directory} exists, is not empty and holds no study: choose a new '
-                         f'directory')
+    if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
+        raise StudyError(f'{directory} exists, is not an empty directory and holds no study: '
+                         f'choose a new directory')
     size = chunk_size if chunk_size is not None else auto_chunk_size(spec)
     if size < 1:
         raise StudyError(f'chunk size must be at least 1, got {size}')
@@ -326,6 +418,25 @@ def start_directory(spec: StudySpec, directory: Path, chunk_size: int) -> None:
     results.write_json_atomic(_manifest(spec, chunk_size), directory / results.MANIFEST)
 
 
+def _write_chunk(spec: StudySpec, directory: Path, result: dict, table_schema) -> None:
+    table = results.to_table(result['columns'], table_schema)
+    try:
+        results.chunk_folder(directory, create=True)
+    except results.Unusable as exc:
+        raise StudyError(str(exc)) from None
+    results.write_verified(table, results.chunk_path(directory, result['start'],
+                                                     result['stop']), spec.sha256())
+
+
+def _results_complete(directory: Path, spec: StudySpec, table_schema) -> bool:
+    try:
+        results.read_verified(directory / results.RESULTS, spec.sha256(), table_schema,
+                              spec.samples)
+        return True
+    except results.Unusable:
+        return False
+
+
 def run_study(spec: StudySpec, directory: Path, executor_factory: Callable[[], object],
               resume: bool = False, chunk_size: Optional[int] = None,
               progress: bool = True, keep_chunks: bool = False,
@@ -333,26 +444,27 @@ def run_study(spec: StudySpec, directory: Path, executor_factory: Callable[[], o
     """Compute every missing chunk of ``spec`` into ``directory`` and assemble the results.
 
     ``executor_factory`` makes the executor (a context manager with ``run``) only when
-    there is something to compute. Chunk files are written as results arrive; after an
-    interruption ``resume=True`` computes only what is missing.
+    there is something to compute. Chunk files are written as results arrive, each with
+    the digest of its bytes; after an interruption ``resume=True`` verifies the manifest
+    against the specification and each chunk against its digest, and computes what is
+    missing or does not verify.
     """
     directory = Path(directory)
     size, new = prepare_directory(spec, directory, resume, chunk_size)
     ranges = chunk_ranges(spec.samples, size)
     table_schema = results.schema(spec.columns(), spec.name, spec.sha256())
-    have = results.valid_chunks(directory, table_schema) if resume else {}
-    complete = (directory / results.RESULTS).is_file() and resume and not have
-    if complete:
-        try:
-            complete = results.read_results(directory).schema.equals(table_schema)
-        except (OSError, ValueError):
-            complete = False
+    have = results.valid_chunks(directory, ranges, table_schema, spec.sha256()) \
+        if resume and not new else {}
+    complete = resume and not new and not have and \
+        _results_complete(directory, spec, table_schema)
     todo = [] if complete else [(a, b) for a, b in ranges if have.get(a) != b]
     payload = {'spec': spec.normalized, 'sha256': spec.sha256()}
     bar = Progress(spec.samples, 'study', 'samples', lambda n: f'{n:.0f}', lambda r: f'{r:.1f}/s',
                    progress, done=spec.samples - sum(b - a for a, b in todo))
     report = RunReport(directory, size, len(ranges), 0, len(ranges) - len(todo), 0, 0, 0.0,
                        [], {}, 'none', 0, None, 0.0, 0.0)
+    if new and not todo:
+        start_directory(spec, directory, size)
     if todo:
         t_setup = time.perf_counter()
         with executor_factory() as executor:
@@ -365,9 +477,7 @@ def run_study(spec: StudySpec, directory: Path, executor_factory: Callable[[], o
             t0 = time.perf_counter()
             bar.restart_clock()
             for result in executor.run(payload, todo):
-                table = results.to_table(result['columns'], table_schema)
-                results.write_atomic_table(table, results.chunk_path(
-                    directory, result['start'], result['stop']))
+                _write_chunk(spec, directory, result, table_schema)
                 n = result['stop'] - result['start']
                 report.chunks_computed += 1
                 report.samples_computed += n
@@ -381,13 +491,49 @@ def run_study(spec: StudySpec, directory: Path, executor_factory: Callable[[], o
     bar.close()
     if not complete:
         t0 = time.perf_counter()
-        results.assemble(directory, ranges, table_schema)
+        results.assemble(directory, ranges, table_schema, spec.sha256())
         report.assemble_s = time.perf_counter() - t0
         if not keep_chunks:
             for a, b in ranges:
-                results.chunk_path(directory, a, b).unlink()
-            (directory / results.CHUNKS).rmdir()
+                path = results.chunk_path(directory, a, b)
+                results.remove_entry(path)
+                results.remove_entry(results.record_path(path))
+            with contextlib.suppress(OSError):
+                os.rmdir(directory / results.CHUNKS)
     return report
+
+
+def run_one_chunk(spec: StudySpec, directory: Path, index: int,
+                  chunk_size: Optional[int] = None) -> Tuple[int, int, bool]:
+    """Compute chunk ``index`` of a study in this process (a job-array task).
+
+    Creates the study directory and its manifest if they are not there (tasks of one array
+    write the same manifest, by rename); a chunk that is already there and verifies is not
+    computed again. Returns (start, stop, computed).
+    """
+    directory = Path(directory)
+    if _exists(directory / results.MANIFEST):
+        size = read_manifest(directory, spec)
+        if chunk_size is not None and chunk_size != size:
+            raise StudyError(f'--chunk-size {chunk_size} differs from the {size} the study in '
+                             f'{directory} was started with')
+    else:
+        size = chunk_size if chunk_size is not None else auto_chunk_size(spec)
+        start_directory(spec, directory, size)
+    ranges = chunk_ranges(spec.samples, size)
+    if not 0 <= index < len(ranges):
+        raise StudyError(f'--chunk {index}: the study has chunks 0-{len(ranges) - 1}')
+    a, b = ranges[index]
+    table_schema = results.schema(spec.columns(), spec.name, spec.sha256())
+    try:
+        results.read_verified(results.chunk_path(directory, a, b), spec.sha256(),
+                              table_schema, b - a)
+        return a, b, False
+    except results.Unusable:
+        pass
+    result = compute_chunk({'spec': spec.normalized, 'sha256': spec.sha256()}, a, b)
+    _write_chunk(spec, directory, result, table_schema)
+    return a, b, True
 
 
 def timing_summary(report: RunReport) -> dict:
@@ -408,16 +554,19 @@ def timing_summary(report: RunReport) -> dict:
 
 
 def executor_factory(scheduler: Optional[str] = None, workers: Optional[int] = None,
-                     estimated_s: float = math.inf) -> Callable[[], object]:
+                     estimated_s: float = math.inf, cluster=None) -> Callable[[], object]:
     """The executor of the command line.
 
-    An existing cluster when ``scheduler`` is given; in this process for one worker, or
+    An existing cluster when ``scheduler`` is given; a batch-system cluster for
+    ``cluster`` (:class:`clusters.ClusterOptions`); in this process for one worker, or
     when no count is given and the study is estimated to compute for less than
     LOCAL_CLUSTER_MIN_S (starting a cluster costs more); else a LocalCluster of
     ``workers`` (default: all cores) processes.
     """
     if scheduler:
         return lambda: DaskExecutor(scheduler=scheduler)
+    if cluster is not None:
+        return lambda: DaskExecutor(cluster=cluster)
     if workers is None and estimated_s < LOCAL_CLUSTER_MIN_S:
         return SerialExecutor
     n = workers if workers is not None else (os.cpu_count() or 1)

@@ -8,7 +8,10 @@ bad specification is refused before any work starts and the message says where.
 import math
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
-from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.core.errors import brief, ShimmyError
+
+__all__ = ['SpecError', 'brief', 'join', 'mapping', 'number', 'check_number', 'numbers',
+           'choice', 'boolean']
 
 _MISSING = object()
 
@@ -62,15 +65,14 @@ def check_number(value: Any, path: str, minimum: Optional[float] = None,
                  exclusive: bool = False, integer: bool = False) -> Any:
     """Validate one number; see :func:`number`.
 
-    A string that reads as a number is accepted: YAML 1.1 (PyYAML) reads ``1e5`` as text.
+    Text is not a number (the strict reader reads ``1e5`` as a number, ``0x10`` as text);
+    an integer of more than 64 bits is refused.
     """
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            raise SpecError(path, f'must be a number, got {_show(value)}') from None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SpecError(path, f'must be a number, got {_show(value)}')
+    if isinstance(value, int) and value.bit_length() > 64:
+        raise SpecError(path, f'must be a number of reasonable size, got an integer of '
+                              f'{value.bit_length()} bits')
     if not math.isfinite(value):
         raise SpecError(path, f'must be finite, got {value!r}')
     if integer and value != int(value):
@@ -122,5 +124,4 @@ def boolean(container: Mapping[str, Any], key: str, where: str, default: bool) -
 
 
 def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + '...'
+    return brief(value, 80)

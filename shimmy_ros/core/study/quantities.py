@@ -49,6 +49,11 @@ from shimmy_ros.core.study.sampling import RUNWAY_STREAM, stream
 TORSIONAL_SHARE_THRESHOLD = 0.5
 #: Computing time of the critical-velocity search per sample, s (measured: 0.2-0.3 ms).
 CRITICAL_COST_S = 3e-4
+#: Most integration steps of a time-domain run: its record (states, outputs, speeds) takes
+#: about 170 bytes a step, 170 MB at this limit (1000 s at the default 1 ms step).
+MAX_TIME_DOMAIN_STEPS = 1_000_000
+#: Most speeds of a spectral_abscissa quantity (one result column each).
+MAX_SPEEDS = 256
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,7 +126,7 @@ class Quantity:
         if allowed:
             self.options = dict(opt.mapping(options, where, allowed))
         elif options:
-            raise SpecError(where, f'takes no options, got {options!r}')
+            raise SpecError(where, f'takes no options, got {opt.brief(options)}')
         else:
             self.options = {}
         self.where = where
@@ -164,7 +169,7 @@ def parse(entries: Any, where: str = 'quantities') -> List[Quantity]:
     """Read the ``quantities`` list: names, or ``{name: options}`` single-key mappings."""
     if not isinstance(entries, list) or not entries:
         raise SpecError(where, f'must be a non-empty list of quantities (known: '
-                               f'{", ".join(QUANTITIES)}), got {entries!r}')
+                               f'{", ".join(QUANTITIES)}), got {opt.brief(entries)}')
     out = []
     seen = set()
     for i, entry in enumerate(entries):
@@ -174,11 +179,13 @@ def parse(entries: Any, where: str = 'quantities') -> List[Quantity]:
         elif isinstance(entry, Mapping) and len(entry) == 1:
             name, options = next(iter(entry.items()))
         else:
-            raise SpecError(key, f'expected a quantity name or {{name: options}}, got {entry!r}')
+            raise SpecError(key, f'expected a quantity name or {{name: options}}, got '
+                                 f'{opt.brief(entry)}')
         if name not in QUANTITIES:
-            raise SpecError(key, f'unknown quantity {name!r} (known: {", ".join(QUANTITIES)})')
+            raise SpecError(key, f'unknown quantity {opt.brief(name)} (known: '
+                                 f'{", ".join(QUANTITIES)})')
         if name in seen:
-            raise SpecError(key, f'quantity {name!r} is listed twice')
+            raise SpecError(key, f'quantity {opt.brief(name)} is listed twice')
         seen.add(name)
         out.append(QUANTITIES[name](options, opt.join(key, name)))
     return out
@@ -269,12 +276,16 @@ class SpectralAbscissa(Quantity):
 
     def __init__(self, options, where):
         super().__init__(options, where, allowed=('speeds_m_s',))
+        given = self.options.get('speeds_m_s')
+        if isinstance(given, list) and len(given) > MAX_SPEEDS:
+            raise SpecError(opt.join(where, 'speeds_m_s'), f'{len(given)} speeds, more than '
+                                                           f'the limit of {MAX_SPEEDS}')
         self.speeds_m_s = opt.numbers(self.options, 'speeds_m_s', where, minimum=0.0,
                                       exclusive=True)
         tags = [tag(v) for v in self.speeds_m_s]
         if len(set(tags)) != len(tags):
             raise SpecError(opt.join(where, 'speeds_m_s'),
-                            f'repeated speed in {self.speeds_m_s!r}')
+                            f'repeated speed in {opt.brief(self.speeds_m_s)}')
 
     def columns(self) -> List[Column]:
         return [Column(f'spectral_abscissa_per_s_at_{tag(v)}_m_s', 'float64', '1/s',
@@ -306,7 +317,12 @@ class TimeDomain(Quantity):
         o = self.options
         self.duration_s = opt.number(o, 'duration_s', where, 10.0, minimum=0.0, exclusive=True)
         self.dt_s = opt.number(o, 'dt_s', where, 1e-3, minimum=0.0, exclusive=True)
-        self.steps = int(round(self.duration_s / self.dt_s))
+        ratio = self.duration_s / self.dt_s
+        if not ratio <= MAX_TIME_DOMAIN_STEPS + 0.5:
+            raise SpecError(opt.join(where, 'duration_s'),
+                            f'{self.duration_s:g} s at steps of {self.dt_s:g} s is more than '
+                            f'the limit of {MAX_TIME_DOMAIN_STEPS} steps')
+        self.steps = int(round(ratio))
         if self.steps < 1 or abs(self.steps * self.dt_s - self.duration_s) > 1e-9 * (
                 self.duration_s):
             raise SpecError(opt.join(where, 'duration_s'), f'{self.duration_s:g} s is not a '
@@ -366,11 +382,11 @@ class TimeDomain(Quantity):
         classes = [classes] if isinstance(classes, str) else classes
         if not isinstance(classes, list) or not classes:
             raise SpecError(opt.join(where, 'class'), f'must be a class A-H or a list of '
-                                                      f'them, got {classes!r}')
+                                                      f'them, got {opt.brief(classes)}')
         for i, cls in enumerate(classes):
             if cls not in runway.ISO8608_CLASS_GD_N0_M3:
                 raise SpecError(opt.join(opt.join(where, 'class'), i),
-                                f'ISO 8608 class must be one of A-H, got {cls!r}')
+                                f'ISO 8608 class must be one of A-H, got {opt.brief(cls)}')
         out = {'kind': 'iso8608', 'class': classes,
                'spacing_m': opt.number(entry, 'spacing_m', where, 0.05, minimum=0.0,
                                        exclusive=True)}

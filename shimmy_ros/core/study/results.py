@@ -14,11 +14,13 @@ the file metadata. Nothing that differs between runs (times, hosts) goes into a 
 file, so the same study gives the same table wherever it ran.
 """
 
+import contextlib
+import hashlib
 import json
 import math
 import os
 from pathlib import Path
-import re
+import stat
 from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
@@ -30,7 +32,8 @@ MANIFEST = 'manifest.json'
 SUMMARY = 'summary.json'
 RESULTS = 'results.parquet'
 CHUNKS = 'chunks'
-_CHUNK_RE = re.compile(r'^chunk-(\d{9})-(\d{9})\.parquet$')
+DIGEST_SUFFIX = '.sha256'
+DIGEST_FORMAT = 'shimmy_ros.study.digest/1'
 #: Confidence level of the interval on the probability of shimmy.
 CONFIDENCE = 0.95
 
@@ -74,24 +77,113 @@ def chunk_path(directory: Path, start: int, stop: int) -> Path:
     return Path(directory) / CHUNKS / f'chunk-{start:09d}-{stop:09d}.parquet'
 
 
-def write_atomic_table(table, path: Path) -> None:
-    """Write a Parquet file so that a reader sees all of it or nothing (rename at the end)."""
-    import pyarrow.parquet as pq
+def record_path(path: Path) -> Path:
+    """The digest record of a chunk or results file (``<name>.sha256``, JSON)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + '.tmp')
-    pq.write_table(table, tmp, compression='zstd')
-    with open(tmp, 'rb') as handle:
-        os.fsync(handle.fileno())
+    return path.with_name(path.name + DIGEST_SUFFIX)
+
+
+class Unusable(Exception):
+    """A file on disk is not what it should be (not regular, a link, the wrong digest)."""
+
+
+def read_regular(path: Path, limit: int) -> bytes:
+    """The bytes of a regular file, never following a link nor opening a special file."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+    except OSError as exc:
+        raise Unusable(exc.strerror or 'cannot open') from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise Unusable('not a regular file')
+        if info.st_size > limit:
+            raise Unusable(f'{info.st_size} bytes, more than {limit}')
+        chunks = []
+        left = limit + 1
+        while left > 0:
+            part = os.read(fd, min(left, 1 << 20))
+            if not part:
+                break
+            chunks.append(part)
+            left -= len(part)
+        data = b''.join(chunks)
+        if len(data) > limit:
+            raise Unusable(f'more than {limit} bytes')
+        return data
+    except OSError as exc:
+        raise Unusable(exc.strerror or 'cannot read') from None
+    finally:
+        os.close(fd)
+
+
+def write_bytes_atomic(data: bytes, path: Path) -> None:
+    """Write ``data`` so that a reader sees all of it or nothing (a per-process temporary)."""
+    path = Path(path)
+    tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        os.fsync(fd)
+    finally:
+        os.close(fd)
     os.replace(tmp, path)
+
+
+def table_bytes(table) -> bytes:
+    """A table as the bytes of a Parquet file (zstd)."""
+    import pyarrow.parquet as pq
+    sink = _pa().BufferOutputStream()
+    pq.write_table(table, sink, compression='zstd')
+    return sink.getvalue().to_pybytes()
+
+
+def write_verified(table, path: Path, spec_sha256: str) -> None:
+    """Write a Parquet file, then its digest record.
+
+    The file first: a crash between the two leaves a file without a record, recomputed.
+    """
+    data = table_bytes(table)
+    write_bytes_atomic(data, path)
+    record = {'format': DIGEST_FORMAT, 'file': Path(path).name, 'bytes': len(data),
+              'sha256': hashlib.sha256(data).hexdigest(), 'spec_sha256': spec_sha256,
+              'rows': table.num_rows}
+    write_bytes_atomic((json.dumps(record) + '\n').encode(), record_path(path))
+
+
+def read_verified(path: Path, spec_sha256: str, table_schema, rows: int):
+    """The table of a Parquet file that matches its digest record, or raise Unusable.
+
+    The digest is checked on the very bytes that are then parsed; the schema (with the
+    study's digest in its metadata) and the number of rows must match too.
+    """
+    import pyarrow.parquet as pq
+    try:
+        record = json.loads(read_regular(record_path(path), 4096))
+    except ValueError:
+        raise Unusable('unreadable digest record') from None
+    if not isinstance(record, dict) or record.get('format') != DIGEST_FORMAT or \
+            record.get('spec_sha256') != spec_sha256 or record.get('file') != Path(path).name \
+            or not isinstance(record.get('bytes'), int) or record.get('rows') != rows:
+        raise Unusable('digest record of another file or study')
+    data = read_regular(path, max(0, record['bytes']))
+    if len(data) != record['bytes'] or hashlib.sha256(data).hexdigest() != record.get('sha256'):
+        raise Unusable('content differs from the digest recorded when it was written')
+    try:
+        table = pq.read_table(_pa().BufferReader(data))
+    except (OSError, ValueError) as exc:
+        raise Unusable(f'not readable ({type(exc).__name__})') from None
+    if table.num_rows != rows or not table.schema.equals(table_schema, check_metadata=True):
+        raise Unusable('wrong rows or columns')
+    return table
 
 
 def write_json_atomic(data: Any, path: Path) -> None:
     """Write JSON by rename (never half a file)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text(json.dumps(data, indent=2, default=_json_default) + '\n', encoding='utf-8')
-    os.replace(tmp, path)
+    write_bytes_atomic((json.dumps(data, indent=2, default=_json_default) + '\n').encode(),
+                       path)
 
 
 def _json_default(value):
@@ -102,50 +194,75 @@ def _json_default(value):
     raise TypeError(f'not JSON serialisable: {type(value).__name__}')
 
 
-def valid_chunks(directory: Path, table_schema) -> Dict[int, int]:
-    """The chunk files that are complete and match the schema: start -> stop.
-
-    A chunk that cannot be read, has the wrong rows or the wrong columns is deleted (it is
-    computed again); left-over temporary files too.
-    """
-    import pyarrow.parquet as pq
+def chunk_folder(directory: Path, create: bool = False) -> Path:
+    """The chunks folder: a real directory, never a link (StudyError-worthy otherwise)."""
     folder = Path(directory) / CHUNKS
+    try:
+        info = os.lstat(folder)
+    except FileNotFoundError:
+        if create:
+            with contextlib.suppress(FileExistsError):
+                os.mkdir(folder)
+            return chunk_folder(directory)
+        return folder
+    if not stat.S_ISDIR(info.st_mode):
+        raise Unusable(f'{folder} is not a directory (a link or a file): remove it')
+    return folder
+
+
+def remove_entry(path: Path) -> None:
+    """Remove a directory entry (a link is removed itself, never its target)."""
+    with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
+        if not stat.S_ISDIR(os.lstat(path).st_mode):
+            os.unlink(path)
+
+
+def valid_chunks(directory: Path, ranges: Sequence[tuple], table_schema,
+                 spec_sha256: str) -> Dict[int, int]:
+    """The chunks of ``ranges`` whose files verify against their digest: start -> stop.
+
+    A chunk file or record that does not verify (content changed, a link, a FIFO, another
+    study's) is removed, never followed or opened for more than a non-blocking look, and
+    its chunk is computed again; left-over temporary files are removed too.
+    """
+    folder = chunk_folder(directory)
     found = {}
-    if not folder.is_dir():
+    if not os.path.isdir(folder) or os.path.islink(folder):
         return found
-    for path in sorted(folder.iterdir()):
-        match = _CHUNK_RE.match(path.name)
-        if not match:
-            if path.name.endswith('.tmp'):
-                path.unlink()
-            continue
-        start, stop = int(match.group(1)), int(match.group(2))
+    for entry in os.scandir(folder):
+        if entry.name.endswith('.tmp'):
+            remove_entry(Path(entry.path))
+    for start, stop in ranges:
+        path = chunk_path(directory, start, stop)
         try:
-            meta = pq.read_metadata(path)
-            ok = (meta.num_rows == stop - start
-                  and meta.schema.to_arrow_schema().equals(table_schema, check_metadata=True))
-        except (OSError, ValueError):
-            ok = False
-        if ok:
-            found[start] = stop
-        else:
-            path.unlink()
+            read_verified(path, spec_sha256, table_schema, stop - start)
+        except Unusable:
+            remove_entry(path)
+            remove_entry(record_path(path))
+            continue
+        found[start] = stop
     return found
 
 
-def assemble(directory: Path, ranges: Sequence[tuple], table_schema) -> Path:
-    """Concatenate the chunks in sample order into results.parquet; check the indices."""
-    import pyarrow.parquet as pq
+def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
+             spec_sha256: str) -> Path:
+    """Concatenate the verified chunks in sample order into results.parquet; check indices."""
     pa = _pa()
-    tables = [pq.read_table(chunk_path(directory, a, b), schema=table_schema)
-              for a, b in ranges]
+    tables = []
+    for a, b in ranges:
+        try:
+            tables.append(read_verified(chunk_path(directory, a, b), spec_sha256,
+                                        table_schema, b - a))
+        except Unusable as exc:
+            raise ValueError(f'{chunk_path(directory, a, b)} changed while the study ran: '
+                             f'{exc}') from None
     table = pa.concat_tables(tables).combine_chunks() if tables else table_schema.empty_table()
     index = table.column('sample_index').to_numpy()
     if not np.array_equal(index, np.arange(index.size)):
         raise ValueError(f'{directory}: the chunks do not cover the samples 0..'
                          f'{ranges[-1][1] - 1 if ranges else -1} once each')
     path = Path(directory) / RESULTS
-    write_atomic_table(table, path)
+    write_verified(table, path, spec_sha256)
     return path
 
 

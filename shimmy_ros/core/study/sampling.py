@@ -28,6 +28,10 @@ PARAMETER_STREAM = 0
 RUNWAY_STREAM = 1
 
 DISTRIBUTIONS = ('uniform', 'normal', 'lognormal')
+#: Most values of one grid axis (a larger grid is a product of axes, or a Monte Carlo study).
+MAX_AXIS_VALUES = 100_000
+#: Most varied parameters of a study.
+MAX_VARIED = 64
 
 #: (lower, upper, lower open, upper open) of each constraint of the gear parameters.
 _INTERVALS = {
@@ -69,11 +73,11 @@ def describe_interval(interval: Tuple[float, float, bool, bool]) -> str:
 def check_variable(name: Any, base: gear.GearParameters, where: str) -> str:
     """Check that ``name`` is a numeric gear parameter that a study may vary."""
     if name not in gear.field_names():
-        raise SpecError(where, f'unknown gear parameter {name!r} (known: '
+        raise SpecError(where, f'unknown gear parameter {opt.brief(name)} (known: '
                                f'{", ".join(gear.field_names())})')
     value = getattr(base, name)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SpecError(where, f'gear parameter {name!r} is not numeric (its value is '
+        raise SpecError(where, f'gear parameter {opt.brief(name)} is not numeric (its value is '
                                f'{value!r}): only numeric parameters can be varied; fix it '
                                f'with "set:" instead')
     return name
@@ -87,8 +91,13 @@ class GridAxis:
     values: Tuple[float, ...]
 
     @classmethod
-    def parse(cls, name: str, entry: Any, where: str, base: gear.GearParameters) -> 'GridAxis':
-        """Read ``{min, max, count[, spacing]}`` or ``{values: [...]}``."""
+    def parse(cls, name: str, entry: Any, where: str, base: gear.GearParameters,
+              room: int = MAX_AXIS_VALUES) -> 'GridAxis':
+        """Read ``{min, max, count[, spacing]}`` or ``{values: [...]}``.
+
+        ``room``: the most values this axis may have (the study's sample limit divided by
+        the other axes' sizes); checked before any value is made.
+        """
         check_variable(name, base, where)
         entry = opt.mapping(entry, where, ('min', 'max', 'count', 'spacing', 'values'))
         interval = valid_interval(name)
@@ -97,9 +106,13 @@ class GridAxis:
             if extra:
                 raise SpecError(opt.join(where, extra[0]), 'give either values or '
                                                            'min/max/count, not both')
+            raw = entry['values'] if 'values' in entry else None
+            if isinstance(raw, list) and len(raw) > min(room, MAX_AXIS_VALUES):
+                raise _too_many(opt.join(where, 'values'), len(raw), room)
             values = opt.numbers(entry, 'values', where)
             if len(set(values)) != len(values):
-                raise SpecError(opt.join(where, 'values'), f'repeated value in {values!r}')
+                raise SpecError(opt.join(where, 'values'),
+                                f'repeated value in {opt.brief(values)}')
             keys = [opt.join(opt.join(where, 'values'), i) for i in range(len(values))]
         else:
             lo = opt.number(entry, 'min', where)
@@ -108,6 +121,8 @@ class GridAxis:
                 raise SpecError(opt.join(where, 'max'),
                                 f'empty range: min {lo:g} must be less than max {hi:g}')
             count = opt.number(entry, 'count', where, integer=True, minimum=2)
+            if count > min(room, MAX_AXIS_VALUES):
+                raise _too_many(opt.join(where, 'count'), count, room)
             spacing = opt.choice(entry, 'spacing', where, ('linear', 'log'), 'linear')
             if spacing == 'log':
                 if lo <= 0.0:
@@ -120,7 +135,7 @@ class GridAxis:
         for key, value in zip(keys, values):
             if not in_interval(value, interval):
                 raise SpecError(key, f'{value:g} is outside the valid range '
-                                     f'{describe_interval(interval)} of {name!r}')
+                                     f'{describe_interval(interval)} of {opt.brief(name)}')
         return cls(name, tuple(float(v) for v in values))
 
     def to_mapping(self) -> dict:
@@ -246,10 +261,34 @@ def monte_carlo_values(distributions: Sequence[Distribution], seed: int, start: 
         if distributions else np.empty((stop - start, 0))
 
 
+def _too_many(where: str, count: int, room: int) -> SpecError:
+    if count > MAX_AXIS_VALUES:
+        return SpecError(where, f'{opt.brief(count)} values on one axis, more than the limit of '
+                                f'{MAX_AXIS_VALUES} (a larger study: more axes, or Monte Carlo)')
+    return SpecError(where, f'{count} values: the grid would have more samples than the '
+                            f'study limit (this axis can have at most {room})')
+
+
 def parse_axes(entries: Mapping[str, Any], where: str, base: gear.GearParameters,
-               parse) -> list:
-    """Parse a non-empty ``{parameter: entry}`` mapping with ``parse`` (GridAxis/Distribution)."""
+               parse, max_samples: int = 0) -> list:
+    """Parse a non-empty ``{parameter: entry}`` mapping with ``parse`` (GridAxis/Distribution).
+
+    With ``max_samples`` (grid axes), each axis is given the room the axes before it leave
+    (exact integer arithmetic), so no grid larger than the limit is ever made.
+    """
     entries = opt.mapping(entries, where)
     if not entries:
         raise SpecError(where, 'no parameter is varied')
-    return [parse(name, entry, opt.join(where, name), base) for name, entry in entries.items()]
+    if len(entries) > MAX_VARIED:
+        raise SpecError(where, f'{len(entries)} varied parameters, more than the limit of '
+                               f'{MAX_VARIED}')
+    out = []
+    size = 1
+    for name, entry in entries.items():
+        if max_samples:
+            item = parse(name, entry, opt.join(where, name), base, max_samples // size)
+            size *= len(item.values)
+        else:
+            item = parse(name, entry, opt.join(where, name), base)
+        out.append(item)
+    return out

@@ -28,25 +28,32 @@ Every error is a :class:`~shimmy_ros.core.study.options.SpecError` naming the ke
 import dataclasses
 import hashlib
 import json
+import math
 from pathlib import Path
+import re
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
-import yaml
 
 from shimmy_ros.core.analysis import stability
-from shimmy_ros.core.errors import ParameterError
+from shimmy_ros.core.errors import brief, ParameterError
 from shimmy_ros.core.physics import model
 from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.study import options as opt
 from shimmy_ros.core.study import quantities as qty
 from shimmy_ros.core.study import sampling
+from shimmy_ros.core.study import spec_file
 from shimmy_ros.core.study.options import SpecError
 
 TOP_KEYS = ('name', 'base', 'set', 'grid', 'monte_carlo', 'quantities', 'speed_range_m_s',
-            'grid_step_m_s', 'reference_speed_m_s', 'elasticities')
+            'grid_step_m_s', 'reference_speed_m_s', 'elasticities', 'cluster')
 #: The largest study accepted (samples): a bound against typing mistakes.
 MAX_SAMPLES = 10 ** 9
+#: Most speeds of the critical-velocity search grid.
+MAX_GRID_POINTS = 100_000
+#: A study name: it names the default study directory, so it is a plain file name.
+MAX_NAME_CHARS = 64
+NAME_RE = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9._-]{0,%d}\Z' % (MAX_NAME_CHARS - 1))
 
 GRID = 'grid'
 MONTE_CARLO = 'monte_carlo'
@@ -71,6 +78,7 @@ class StudySpec:
     elasticities: bool
     normalized: Dict[str, Any]             # the plain mapping this spec is rebuilt from
     base_file: Optional[str] = None
+    cluster: Optional[Mapping[str, Any]] = None   # where it may run: not in the digest
 
     @property
     def varied(self) -> List[str]:
@@ -114,6 +122,11 @@ class StudySpec:
             except ParameterError as exc:
                 raise ParameterError(f'sample {start + row}: {exc}') from None
         coefs = np.array([model.pack(p) for p in params]).reshape(-1, model.N_COEFS)
+        for row in range(coefs.shape[0]):
+            if not _analysable(coefs[row], self.speed_range_m_s):
+                raise ParameterError(
+                    f'sample {start + row} ({_sample_text(names, values[row])}): the gear '
+                    f'cannot be analysed: its linearised model is not finite')
         return qty.Chunk(start, params, coefs, self.seed, self.speed_range_m_s,
                          self.grid_step_m_s, values)
 
@@ -128,20 +141,26 @@ class StudySpec:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _analysable(coefs: np.ndarray, speed_range_m_s: Tuple[float, float]) -> bool:
+    """True when the packed set and its Jacobian over the speed range are finite."""
+    if not np.all(np.isfinite(coefs)):
+        return False
+    with np.errstate(all='ignore'):
+        return all(np.all(np.isfinite(model.jacobian(float(v), coefs)))
+                   for v in (0.0, speed_range_m_s[1]))
+
+
+def _sample_text(names: Sequence[str], values: np.ndarray) -> str:
+    return brief(', '.join(f'{n} = {v:g}' for n, v in zip(names, values)), 120).strip("'")
+
+
 def load_spec(path: Path) -> StudySpec:
-    """Read and validate a study specification file (YAML)."""
+    """Read and validate a study specification file (bounded, strict YAML: see spec_file)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise SpecError('', f'cannot read study specification {str(path)!r}: '
-                            f'{exc.strerror}') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SpecError('', f'{path}: not valid YAML: {exc}') from None
+    data = spec_file.read_spec_file(path)
+    stem = path.stem if NAME_RE.match(path.stem) else 'study'
     return from_mapping(data if data is not None else {}, base_dir=path.parent,
-                        default_name=path.stem, source=str(path))
+                        default_name=stem, source=brief(str(path), 200).strip("'"))
 
 
 def from_mapping(data: Any, base_dir: Optional[Path] = None, default_name: str = 'study',
@@ -159,8 +178,10 @@ def from_mapping(data: Any, base_dir: Optional[Path] = None, default_name: str =
 def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
     data = opt.mapping(data, '', TOP_KEYS)
     name = data.get('name', default_name)
-    if not isinstance(name, str) or not name.strip():
-        raise SpecError('name', f'must be a non-empty string, got {name!r}')
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        raise SpecError('name', f'must be a name of 1-{MAX_NAME_CHARS} letters, digits, '
+                                f"'.', '_' or '-' (not starting with '.' or '-'), got "
+                                f'{opt.brief(name)}')
     base_values, base_file = _base(data.get('base'), base_dir)
     fixed, base = _fixed(data.get('set', {}), base_values)
     has_grid, has_mc = GRID in data, MONTE_CARLO in data
@@ -171,8 +192,8 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
     if has_grid:
         section = opt.mapping(data[GRID], GRID, ('parameters', 'seed'), ('parameters',))
         axes = tuple(sampling.parse_axes(section['parameters'], 'grid.parameters', base,
-                                         sampling.GridAxis.parse))
-        samples = int(np.prod([len(a.values) for a in axes]))
+                                         sampling.GridAxis.parse, MAX_SAMPLES))
+        samples = math.prod(len(a.values) for a in axes)      # exact (Python integers)
         seed = opt.number(section, 'seed', GRID, 0, minimum=0, integer=True)
         where = 'grid.parameters'
     else:
@@ -185,7 +206,7 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
         where = 'monte_carlo.parameters'
     if samples > MAX_SAMPLES:
         raise SpecError(GRID if has_grid else 'monte_carlo.samples',
-                        f'{samples} samples is more than the limit of {MAX_SAMPLES}')
+                        f'{opt.brief(samples)} samples is more than the limit of {MAX_SAMPLES}')
     for item in axes + dists:
         if item.name in fixed:
             raise SpecError(opt.join(where, item.name),
@@ -198,13 +219,21 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
                               exclusive=True)
     if len(speed_range) != 2 or not speed_range[0] < speed_range[1]:
         raise SpecError('speed_range_m_s', f'must be [low, high] with 0 < low < high, got '
-                                           f'{speed_range!r}')
+                                           f'{opt.brief(speed_range)}')
     step = opt.number(data, 'grid_step_m_s', '', stability.DEFAULT_GRID_STEP_M_S, minimum=0.0,
                       exclusive=True)
+    if not (speed_range[1] - speed_range[0]) / step <= MAX_GRID_POINTS:
+        raise SpecError('grid_step_m_s', f'{step:g} m/s over {speed_range[0]:g}-'
+                                         f'{speed_range[1]:g} m/s is more than '
+                                         f'{MAX_GRID_POINTS} search points')
     ref = data.get('reference_speed_m_s')
     if ref is not None:
         ref = opt.number(data, 'reference_speed_m_s', '', minimum=0.0, exclusive=True)
     elasticities = opt.boolean(data, 'elasticities', '', True)
+    cluster = data.get('cluster')
+    if cluster is not None:
+        from shimmy_ros.core.study import clusters
+        clusters.cluster_options(cluster, {})
     normalized = {
         'name': name, 'base': base_values, 'set': fixed,
         'quantities': [{q.name: q.to_mapping()} for q in quantities],
@@ -218,7 +247,7 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
                                    'parameters': _explicit_means(section['parameters'], dists)}
     return StudySpec(name, GRID if has_grid else MONTE_CARLO, base, fixed, axes, dists,
                      samples, seed, quantities, (speed_range[0], speed_range[1]), step, ref,
-                     elasticities, normalized, base_file)
+                     elasticities, normalized, base_file, cluster)
 
 
 def _base(entry: Any, base_dir: Path) -> Tuple[Dict[str, Any], Optional[str]]:
@@ -235,7 +264,7 @@ def _base(entry: Any, base_dir: Path) -> Tuple[Dict[str, Any], Optional[str]]:
     except ParameterError as exc:
         raise SpecError('base', str(exc)) from None
     raise SpecError('base', f'must be a gear parameter file or a mapping of gear parameters, '
-                            f'got {entry!r}')
+                            f'got {opt.brief(entry)}')
 
 
 def _fixed(entry: Any, base_values: Dict[str, Any]) -> Tuple[Dict[str, Any], gear.GearParameters]:
