@@ -18,10 +18,10 @@ python3-numba-pip:
 python3-dask-distributed-pip:
   debian:
     pip:
-      packages: [dask, distributed]
+      packages: [dask, distributed, cryptography, dask-jobqueue]
   ubuntu:
     pip:
-      packages: [dask, distributed]
+      packages: [dask, distributed, cryptography, dask-jobqueue]
 python3-pyarrow-pip:
   debian:
     pip:

@@ -30,6 +30,7 @@ import sys
 
 from mcap.writer import CompressionType, Writer
 import pytest
+import study_fuzz
 import zstandard
 
 from conftest import REPO
@@ -74,11 +75,12 @@ class Corpus:
         path.write_bytes(data)
         return path
 
-    def add(self, tool, argv, outputs=(), limit=None, timeout=CASE_TIMEOUT_S):
+    def add(self, tool, argv, outputs=(), limit=None, timeout=CASE_TIMEOUT_S, **extra):
         if limit is not None:
             self.limits[len(self.jobs)] = limit
-        self.jobs.append({'tool': tool, 'argv': [str(a) for a in argv], 'timeout': timeout,
-                          'cleanup': [str(p) for p in outputs]})
+        self.jobs.append(dict({'tool': tool, 'argv': [str(a) for a in argv],
+                               'timeout': timeout, 'cleanup': [str(p) for p in outputs]},
+                              **extra))
 
     def run_file_tools(self, path: Path, limit=None, play=False):
         out = self.root / 'out.mcap'
@@ -103,6 +105,8 @@ def results(tmp_path_factory):
     _crafted_messages(corpus, base)
     _not_run_files(corpus, root)
     _cli_inputs(corpus, root)
+    peers = study_fuzz.Peers()
+    study_fuzz.cases(corpus, root, peers)
     jobs = root / 'jobs.json'
     jobs.write_text(json.dumps(corpus.jobs))
     out = root / 'results.json'
@@ -114,6 +118,7 @@ def results(tmp_path_factory):
     proc = subprocess.run([sys.executable, str(REPO / 'test' / 'fuzz_child.py'), str(jobs),
                            str(out)], cwd=REPO, capture_output=True, text=True, env=env,
                           timeout=1800, preexec_fn=guard)
+    peers.close()
     assert proc.returncode == 0, proc.stderr[-3000:]
     return corpus, json.loads(out.read_text())
 
@@ -391,7 +396,7 @@ def _problems(job, result, limit):
         for bad in ('Traceback', 'internal error', 'out of memory', 'np.float64'):
             if bad in line:
                 problems.append(f'{bad!r} in: {line[:300]}')
-    if result['wall_s'] > CASE_TIMEOUT_S:
+    if result['wall_s'] > job['timeout']:
         problems.append(f'took {result["wall_s"]:.1f} s')
     if limit is not None and code == 0 and prog == 'shimmy_report':
         report = json.loads(result['stdout'])['runs'][0]
@@ -462,3 +467,76 @@ def test_simulate_refuses_before_allocating_much(tmp_path, capsys):
                               str(tmp_path / 'x.mcap')]) == 2
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 50_000
     assert capsys.readouterr().err.count('\n') == 1
+
+
+def test_study_cases_end_as_their_kind_says(results):
+    """Spec and option mistakes are refused; damage to a study is recomputed or refused."""
+    import hashlib
+    corpus, got = results
+    outcome = {}
+    ref = None
+    mine = hashlib.sha256(b'mine').hexdigest()
+    failures = []
+    for job, result in zip(corpus.jobs, got):
+        kind = job.get('study')
+        if kind is None:
+            continue
+        outcome.setdefault(kind, []).append(result['code'])
+        if kind == 'reference':
+            ref = next(iter(result['digests'].values()))
+            assert result['code'] == 0 and ref, result['stderr']
+            continue
+        expect = job.get('expect')
+        shown = f'{kind} {" ".join(a[:60] for a in job["argv"][1:])}'
+        if expect == study_fuzz.RECOVERS:
+            digest = result['digests'][job['digests'][0]]
+            if result['code'] != 0 or digest != ref:
+                failures.append(f'{shown}: exit {result["code"]}, results '
+                                f'{"equal" if digest == ref else "differ"}: '
+                                f'{result["stderr"][-300:]}')
+        elif expect == study_fuzz.REFUSED or '--check' not in job['argv']:
+            if result['code'] != 2 and kind not in ('tiny', 'huge'):
+                failures.append(f'{shown}: exit {result["code"]}, not 2')
+        if expect is not None and kind.startswith('tamper_'):
+            files = {p: d for p, d in result['digests'].items() if p != job['digests'][0]}
+            listing = files.pop(job['digests'][1])
+            if len(listing) != 3 or any(d != mine for d in files.values()):
+                failures.append(f'{shown}: the files in the target of chunks/ changed')
+    assert ref is not None
+    assert not failures, '\n'.join(failures)
+    # the limits of the specification are checked before work or allocation
+    checks = {k: v[0] for k, v in outcome.items()}
+    assert checks['tiny'] == checks['huge'] == 0                  # --check: a valid spec
+    assert outcome['tiny'][1] == outcome['huge'][1] == 2          # computing: refused
+    refused = [k for k in study_fuzz.SPEC_NAMES if k not in ('tiny', 'huge')]
+    assert all(checks[k] == 2 for k in refused), {k: checks[k] for k in refused}
+
+
+def test_study_refusals_name_what_was_refused(results):
+    corpus, got = results
+    lines = {}
+    for job, result in zip(corpus.jobs, got):
+        if job.get('study'):
+            lines.setdefault(job['study'], []).append(result['stderr'].strip())
+    assert 'is given twice (line 2, column 1)' in lines['duplicate'][0]
+    assert "must be a number, got '0x10'" in lines['hex'][0]
+    assert "must be a number, got '1:30'" in lines['sexagesimal'][0]
+    assert 'an integer of 4300 digits' in lines['digits'][0]
+    assert 'anchors and aliases are not accepted' in lines['laughs'][0]
+    assert 'name: must be a name of 1-64 letters' in lines['up_name'][0]
+    assert 'this axis can have at most 15258' in lines['four_axes'][0]
+    assert 'more than the limit of 1000000 steps' in lines['long_run'][0]
+    assert 'speeds, more than the limit of 256' in lines['many_speeds'][0]
+    assert 'not UTF-8 text (byte 0xff at offset 7)' in lines['non_utf8'][0]
+    assert 'cannot be analysed' in lines['tiny'][1]
+    peer = lines['scheduler']
+    assert peer[0] == ("shimmy_study: error: --scheduler: 'foo' has no port (expected "
+                       'tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786)')
+    assert "port 'notaport' of '127.0.0.1:notaport' is not a number" in peer[4]
+    assert 'is not a Dask scheduler: no Dask handshake within 1 s (an HTTP server?' in \
+        peer[-4]
+    assert 'is not a Dask scheduler: no Dask handshake within 1 s' in peer[-3]
+    assert 'Connection refused' in peer[-2]
+    assert 'holds a study of another specification' in lines['tamper_manifest_digest'][0]
+    assert 'was changed after it was written' in lines['tamper_manifest_spec'][0]
+    assert 'is not a directory (a link or a file)' in lines['tamper_chunks_link'][0]

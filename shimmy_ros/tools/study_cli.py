@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--resume', action='store_true',
                         help='complete an interrupted study: compute only missing chunks')
     where = parser.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=int, default=None, metavar='N',
+    where.add_argument('--workers', type=_count('--workers', 4096), default=None, metavar='N',
                        help='local worker processes (default: all cores, or this process '
                             'for a study of a few seconds; 1: this process, no cluster)')
     where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
@@ -87,7 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument('--walltime', help='wall time per job, e.g. 02:00:00')
     batch.add_argument('--queue', help='queue or partition')
     batch.add_argument('--account', help='account or project')
-    parser.add_argument('--chunk-size', type=int, default=None, metavar='SAMPLES',
+    parser.add_argument('--connect-timeout', type=_seconds, default=clusters.CONNECT_TIMEOUT_S,
+                        metavar='S', help='give up on a scheduler that does not connect and '
+                                          'answer the Dask handshake within S seconds '
+                                          f'(default {clusters.CONNECT_TIMEOUT_S:g})')
+    parser.add_argument('--chunk-size', type=_count('--chunk-size', 10 ** 9), default=None,
+                        metavar='SAMPLES',
                         help='samples per chunk (default: about 2 s of work per chunk)')
     parser.add_argument('--keep-chunks', action='store_true',
                         help='keep the chunk files after assembling results.parquet')
@@ -101,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _index(text: str) -> int:
     return int(number(text, '--chunk', 0, 10 ** 9, integer=True))
+
+
+def _seconds(text: str) -> float:
+    return number(text, '--connect-timeout', 0.1, 600.0)
 
 
 def _count(name: str, hi: int):
@@ -161,7 +170,8 @@ def _main(args, argv) -> int:
         run = execution.run_study(
             spec, out, execution.executor_factory(scheduler, args.workers,
                                                   spec.cost_s() * spec.samples,
-                                                  batch if args.cluster else None),
+                                                  batch if args.cluster else None,
+                                                  args.connect_timeout),
             resume=args.resume, chunk_size=args.chunk_size, progress=not args.quiet,
             keep_chunks=args.keep_chunks)
     except KeyboardInterrupt:

@@ -48,7 +48,7 @@ _ARRAY = {'slurm': ('#SBATCH --array=0-{last}', 'SLURM_ARRAY_TASK_ID'),
 WORKER_ENVIRONMENT = {'MALLOC_MMAP_THRESHOLD_': '16777216', 'OMP_NUM_THREADS': '1',
                       'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
 CLUSTER_KEYS = ('system', 'cores', 'memory', 'walltime', 'queue', 'account', 'jobs',
-                'prologue', 'python')
+                'prologue', 'python', 'host', 'shared_dir')
 
 _HOST = re.compile(r'^(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9]([A-Za-z0-9.-]{0,252}))$')
 
@@ -77,6 +77,18 @@ def parse_address(text: Any, what: str = '--scheduler') -> str:
         raise ClusterError(f'{what}: port {brief(port)} of {brief(text)} is not a number '
                            f'1-65535')
     return f'{scheme}://{host}:{int(port)}'
+
+
+def configured_security(address: str):
+    """The Dask security of the configuration for ``address`` (tls:// needs credentials)."""
+    from distributed.security import Security
+    security = Security()
+    if address.startswith('tls://') and \
+            security.get_connection_args('client').get('ssl_context') is None:
+        raise ClusterError(f'{address}: a tls:// scheduler needs TLS credentials in the Dask '
+                           f'configuration (distributed.comm.tls.ca-file, .client.cert, '
+                           f'.client.key)')
+    return security
 
 
 def _host_port(address: str) -> Tuple[str, int]:
@@ -144,6 +156,8 @@ class ClusterOptions:
     jobs: int = 1
     prologue: Tuple[str, ...] = ()
     python: str = sys.executable
+    host: Optional[str] = None          # where the scheduler listens (default: jobqueue's)
+    shared_dir: str = '~'               # the workers' TLS credentials pass through here
 
     def to_mapping(self) -> Dict[str, Any]:
         """Plain values (for summary.json)."""
@@ -189,6 +203,17 @@ def cluster_options(section: Any, overrides: Mapping[str, Any]) -> ClusterOption
             raise SpecError(opt.join(where, 'prologue'), 'expected a list of at most 50 '
                                                          'shell lines')
         out['prologue'] = tuple(lines)
+    if 'host' in values:
+        if not isinstance(values['host'], str) or not _HOST.match(values['host']):
+            raise SpecError(opt.join(where, 'host'), f'expected a host name or address, got '
+                                                     f'{brief(values["host"])}')
+        out['host'] = values['host']
+    if 'shared_dir' in values:
+        if not isinstance(values['shared_dir'], str) or not values['shared_dir'] or \
+                len(values['shared_dir']) > 500:
+            raise SpecError(opt.join(where, 'shared_dir'), 'expected a directory that the '
+                                                           'workers see too')
+        out['shared_dir'] = values['shared_dir']
     if 'python' in values:
         if not isinstance(values['python'], str) or not values['python'] or \
                 len(values['python']) > 500:
@@ -216,9 +241,12 @@ def jobqueue_cluster(options: ClusterOptions, security=None):
               'account': options.account, 'python': options.python,
               'job_script_prologue': _environment_lines() + list(options.prologue),
               'protocol': 'tls://' if security else 'tcp://', 'security': security,
-              'scheduler_options': {'dashboard_address': None}}
-    if options.system == 'pbs' and options.account is not None:
-        kwargs['account'] = options.account
+              'shared_temp_directory': options.shared_dir,
+              'scheduler_options': {'dashboard': False}}
+    if options.host is not None:
+        kwargs['scheduler_options']['host'] = options.host
+        if options.host in ('127.0.0.1', 'localhost'):
+            kwargs['worker_extra_args'] = ['--host', '127.0.0.1']
     try:
         return cls(**kwargs)
     except (ValueError, TypeError, OSError) as exc:

@@ -217,9 +217,11 @@ class DaskExecutor:
         timeouts = {'distributed.comm.timeouts.connect': f'{self.connect_timeout_s}s'}
         try:
             if self.scheduler:
+                security = clusters.configured_security(self.scheduler)
                 clusters.probe(self.scheduler, self.connect_timeout_s)
                 with dask.config.set(timeouts):
-                    self.client = Client(self.scheduler, timeout=self.connect_timeout_s)
+                    self.client = Client(self.scheduler, timeout=self.connect_timeout_s,
+                                         security=security)
             elif self.batch is not None:
                 security = _temporary_security()
                 with dask.config.set(local_cluster_config()):
@@ -243,7 +245,7 @@ class DaskExecutor:
         except ShimmyError:
             self.__exit__(None, None, None)
             raise
-        except (OSError, TimeoutError, ValueError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             self.__exit__(None, None, None)
             where = self.scheduler or self.kind.replace('_', ' ')
             raise StudyError(f'cannot reach the Dask scheduler ({where}): '
@@ -267,6 +269,9 @@ class DaskExecutor:
             self.client = None
         if self.cluster is not None:
             self.cluster.close()
+            for name, value in list(vars(self.cluster).items()):
+                if name.startswith('_job_') and hasattr(value, 'close'):
+                    value.close()       # dask-jobqueue's files of the workers' credentials
             self.cluster = None
         return False
 
@@ -554,7 +559,9 @@ def timing_summary(report: RunReport) -> dict:
 
 
 def executor_factory(scheduler: Optional[str] = None, workers: Optional[int] = None,
-                     estimated_s: float = math.inf, cluster=None) -> Callable[[], object]:
+                     estimated_s: float = math.inf, cluster=None,
+                     connect_timeout_s: float = clusters.CONNECT_TIMEOUT_S
+                     ) -> Callable[[], object]:
     """The executor of the command line.
 
     An existing cluster when ``scheduler`` is given; a batch-system cluster for
@@ -564,7 +571,7 @@ def executor_factory(scheduler: Optional[str] = None, workers: Optional[int] = N
     ``workers`` (default: all cores) processes.
     """
     if scheduler:
-        return lambda: DaskExecutor(scheduler=scheduler)
+        return lambda: DaskExecutor(scheduler=scheduler, connect_timeout_s=connect_timeout_s)
     if cluster is not None:
         return lambda: DaskExecutor(cluster=cluster)
     if workers is None and estimated_s < LOCAL_CLUSTER_MIN_S:

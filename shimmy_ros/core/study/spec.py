@@ -171,7 +171,9 @@ def from_mapping(data: Any, base_dir: Optional[Path] = None, default_name: str =
                       default_name)
     except SpecError as exc:
         if source:
-            raise SpecError(exc.key, f'{source}: {exc}') from None
+            error = SpecError('', f'{source}: {exc}')
+            error.key = exc.key
+            raise error from None
         raise
 
 

@@ -39,7 +39,10 @@ _BOOL = re.compile(r'^(true|True|TRUE|false|False|FALSE)$')
 _NULL = re.compile(r'^(~|null|Null|NULL|)$')
 
 
-class _StrictLoader(yaml.SafeLoader):
+_BASE = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)     # libyaml's parser when present
+
+
+class _StrictLoader(_BASE):
     """SafeLoader with the YAML 1.2 core schema's scalars and duplicate keys refused."""
 
 
