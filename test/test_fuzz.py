@@ -101,6 +101,7 @@ def results(tmp_path_factory):
     _truncations(corpus, data, base, full)
     _flips(corpus, data, full)
     _bombs(corpus, data, base)
+    _floods(corpus, data, base)
     _crafted_metadata(corpus, base)
     _crafted_messages(corpus, base)
     _not_run_files(corpus, root)
@@ -181,6 +182,26 @@ def _bombs(corpus, data, base):
         header_end = record_offsets(base)[1]
         corpus.run_file_tools(corpus.file(data[:header_end] + record + data[header_end:],
                                           'mapbomb'))
+
+
+def _floods(corpus, data, base):
+    """Tiny files with millions of empty messages: the reader's message and work limits."""
+    from mcap.reader import make_reader
+    with open(base, 'rb') as handle:
+        summary = make_reader(handle).get_summary()
+    first = summary.chunk_indexes[0]
+    head = bytes(data[:first.chunk_start_offset + first.chunk_length])   # schemas, channels
+    by_topic = {c.topic: cid for cid, c in summary.channels.items()}
+    count = 2_000_000 * SCALE
+    for topic, chunks in (('/gear_states', 8), ('/clock', 8), ('/velocity', 2)):
+        record = struct.pack('<BQHIQQ', 0x05, 22, by_topic[topic], 1, 10 ** 9, 10 ** 9)
+        raw = record * count
+        packed = zstandard.ZstdCompressor(level=3).compress(raw)
+        body = struct.pack('<QQQI', 0, 10 ** 9, len(raw), 0) + struct.pack('<I', 4) + \
+            b'zstd' + struct.pack('<Q', len(packed)) + packed
+        chunk = struct.pack('<BQ', 0x06, len(body)) + body
+        path = corpus.file(head + chunk * chunks, f'flood{topic.replace("/", "_")}')
+        corpus.run_file_tools(path, play=True)
 
 
 def _crafted_metadata(corpus, base):
@@ -458,6 +479,11 @@ def test_refusals_name_what_was_refused(results):
                               '10:20:10')[1]
     assert 'more than the limit of 10000' in err('shimmy_stability', '--speeds',
                                                  '1:100:1e-9')[1]
+    floods = list(root.glob('*_flood_*.mcap'))
+    assert len(floods) == 3
+    for path in floods:
+        code, text = err('shimmy_resimulate', path, '-o', root / 'out.mcap', '--quiet')
+        assert code in (0, 2) and 'a flood of tiny messages?' in text, text
 
 
 def test_simulate_refuses_before_allocating_much(tmp_path, capsys):

@@ -55,6 +55,17 @@ OP_DATA_END = 0x0F
 MAX_CHUNK_BYTES = 64 * 1024 * 1024
 #: Largest record other than a chunk or an attachment, bytes.
 MAX_RECORD_BYTES = 64 * 1024 * 1024
+#: Most messages read from one file: MESSAGES_PER_BYTE per byte of the file, at least
+#: MIN_MESSAGE_LIMIT, at most MAX_MESSAGES. A message of a real run costs at least a few
+#: compressed bytes (its stamps and sequence number change); millions of empty messages
+#: in a 50 KB file are a flood that would cost the tools gigabytes.
+MESSAGES_PER_BYTE = 4
+MIN_MESSAGE_LIMIT = 100_000
+MAX_MESSAGES = 50_000_000
+#: Most bytes decompressed from one file: DECOMPRESSED_PER_BYTE per byte of the file, at
+#: least MIN_DECOMPRESSED_LIMIT (the total work of reading it is bounded by the file's size).
+DECOMPRESSED_PER_BYTE = 64
+MIN_DECOMPRESSED_LIMIT = 256 * 1024 * 1024
 #: Most entries in one metadata record or channel metadata map.
 MAX_MAP_ENTRIES = 10_000
 #: Longest name (topic, schema name, encoding, profile), bytes.
@@ -341,6 +352,12 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise _Bad(f'its compression {brief(compression)} is not supported')
 
 
+def limits_for(size: int):
+    """(most messages, most decompressed bytes) read from a file of ``size`` bytes."""
+    return (min(MAX_MESSAGES, max(MIN_MESSAGE_LIMIT, MESSAGES_PER_BYTE * size)),
+            max(MIN_DECOMPRESSED_LIMIT, DECOMPRESSED_PER_BYTE * size))
+
+
 def open_regular(path):
     """Open a run file for reading only if it is a regular file (never blocks on a FIFO)."""
     return text.open_regular(path, 'run file', RunFileError)
@@ -369,12 +386,17 @@ class Scanner:
         self.notes: List[str] = []
         self.chunks = 0
         self.messages = 0
+        self.decompressed = 0
+        self.message_limit = MIN_MESSAGE_LIMIT
+        self.decompressed_limit = MIN_DECOMPRESSED_LIMIT
 
     def records(self) -> Iterator[Record]:
         """The data-section records, in file order (see the class docstring)."""
         handle = open_regular(self.path)
         with handle:
             size = os.fstat(handle.fileno()).st_size
+            self.message_limit = limits_for(size)[0]
+            self.decompressed_limit = limits_for(size)[1]
             head = handle.read(len(MAGIC))
             if head != MAGIC:
                 raise RunFileError(f'{brief(str(self.path), 200)} is not an MCAP file (it starts '
@@ -456,6 +478,9 @@ class Scanner:
                     yield _metadata(content)
                 elif op == OP_MESSAGE:
                     batch = _single_message(content)
+                    if self.messages + 1 > self.message_limit:
+                        self._stop(record_start, self._too_many())
+                        return
                     self.messages += 1
                     yield batch
                 elif op == OP_CHUNK:
@@ -497,6 +522,11 @@ class Scanner:
         if size > MAX_CHUNK_BYTES:
             raise _Bad(f"a chunk declares {size} bytes uncompressed, more than the reader's "
                        f'limit of {MAX_CHUNK_BYTES}')
+        if self.decompressed + size > self.decompressed_limit:
+            self._stop(offset, f'its chunks declare more than {self.decompressed_limit} bytes '
+                               f"uncompressed, the reader's limit for a file of its size")
+            return
+        self.decompressed += size
         try:
             data = _decompress(compression, c.rest(), size)
         except _Bad as exc:
@@ -512,6 +542,9 @@ class Scanner:
         n_messages, n_others, bad = _count_records(buf)
         if bad >= 0:
             raise _Bad(f'the records of a chunk do not fit it (at byte {bad} of {size})')
+        if self.messages + n_messages > self.message_limit:
+            self._stop(offset, self._too_many())
+            return
         (channel, sequence, log_time, publish_time, data_start, data_length,
          other_op, other_start, other_length) = _index_records(buf, n_messages, n_others)
         for op, start, length in zip(other_op.tolist(), other_start.tolist(),
@@ -523,6 +556,10 @@ class Scanner:
         if n_messages:
             yield MessageBatch(data, channel, sequence, log_time, publish_time, data_start,
                                data_length)
+
+    def _too_many(self) -> str:
+        return (f'it holds more than {self.message_limit} messages, the reader'
+                f"'s limit for a file of its size (a flood of tiny messages?)")
 
     def _summary(self, handle, size: int, pos: int) -> None:
         """After the data end: skip the summary, check the footer and the closing magic."""
