@@ -158,7 +158,7 @@ def test_slurm_cluster_through_dask_jobqueue_gives_the_serial_results(serial, tm
     assert '--tls-key' in script                       # the workers are authenticated too
     summary = json.loads((out / results.SUMMARY).read_text())
     assert summary['executor']['kind'] == 'slurm_cluster'
-    assert summary['executor']['workers'] == 2
+    assert summary['executor']['workers'] in (1, 2)     # the study starts with the first
     assert not list(tmp_path.glob('.dask-jobqueue.worker.*'))   # credentials removed
 
 

@@ -246,23 +246,39 @@ def valid_chunks(directory: Path, ranges: Sequence[tuple], table_schema,
 
 def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
              spec_sha256: str) -> Path:
-    """Concatenate the verified chunks in sample order into results.parquet; check indices."""
-    pa = _pa()
-    tables = []
-    for a, b in ranges:
-        try:
-            tables.append(read_verified(chunk_path(directory, a, b), spec_sha256,
-                                        table_schema, b - a))
-        except Unusable as exc:
-            raise ValueError(f'{chunk_path(directory, a, b)} changed while the study ran: '
-                             f'{exc}') from None
-    table = pa.concat_tables(tables).combine_chunks() if tables else table_schema.empty_table()
-    index = table.column('sample_index').to_numpy()
-    if not np.array_equal(index, np.arange(index.size)):
-        raise ValueError(f'{directory}: the chunks do not cover the samples 0..'
-                         f'{ranges[-1][1] - 1 if ranges else -1} once each')
+    """Write the verified chunks in sample order into results.parquet, one at a time.
+
+    Each chunk is read (and verified against its digest), checked to hold exactly its
+    samples, and written as one row group: the client holds one chunk, never the whole
+    study. The file's digest is computed from what was written, in pieces.
+    """
+    import pyarrow.parquet as pq
     path = Path(directory) / RESULTS
-    write_verified(table, path, spec_sha256)
+    tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
+    rows = 0
+    with pq.ParquetWriter(tmp, table_schema, compression='zstd') as writer:
+        for a, b in ranges:
+            where = chunk_path(directory, a, b)
+            try:
+                table = read_verified(where, spec_sha256, table_schema, b - a)
+            except Unusable as exc:
+                raise ValueError(f'{where} changed while the study ran: {exc}') from None
+            index = table.column('sample_index').to_numpy()
+            if not np.array_equal(index, np.arange(a, b)):
+                raise ValueError(f'{where} does not hold the samples {a}..{b - 1}')
+            writer.write_table(table)
+            rows += table.num_rows
+    digest = hashlib.sha256()
+    size = 0
+    with open(tmp, 'rb') as handle:
+        for piece in iter(lambda: handle.read(1 << 20), b''):
+            digest.update(piece)
+            size += len(piece)
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    record = {'format': DIGEST_FORMAT, 'file': path.name, 'bytes': size,
+              'sha256': digest.hexdigest(), 'spec_sha256': spec_sha256, 'rows': rows}
+    write_bytes_atomic((json.dumps(record) + '\n').encode(), record_path(path))
     return path
 
 
