@@ -12,7 +12,10 @@ The corpus (seeded): run files cut at every record boundary and at random bytes,
 flipped bytes, zstd bombs and huge declared lengths, crafted metadata values of every
 wrong type, size and value (top-level keys, node parameters, start state, profile points),
 crafted log times, non-MCAP and foreign MCAP files, special paths (FIFO, /dev/zero, a
-directory); YAML, CSV and command-line inputs like those of issue 8 for every tool.
+directory); YAML, CSV and command-line inputs like those of issue 8 for every tool; tiny
+run files of millions of empty messages (the reader's message and work limits); and the
+study tool's cases (study_fuzz.py: specifications, special files, scheduler peers, options,
+tampered chunks and manifests).
 
 Size: about 2500 cases, under a minute on two loaded cores. A larger corpus by hand:
 ``SHIMMY_FUZZ_SCALE=20 SHIMMY_FUZZ_SEED=7 python -m pytest test/test_fuzz.py`` (the random

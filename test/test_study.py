@@ -59,12 +59,14 @@ def _start(spec: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 
 def _chunk_files(out: Path) -> list:
+    """The finished chunks: a chunk file counts once its digest record is written after it."""
     folder = out / results.CHUNKS
-    return sorted(p.name for p in folder.glob('chunk-*.parquet')) if folder.is_dir() else []
+    return sorted(p.name for p in folder.glob('chunk-*.parquet')
+                  if results.record_path(p).exists()) if folder.is_dir() else []
 
 
 def _wait_for_first_chunk(proc: subprocess.Popen, out: Path) -> None:
-    """Poll the study directory until a chunk file exists (the tool writes them by rename)."""
+    """Poll the study directory until a chunk is finished (file and record, by rename)."""
     deadline = time.monotonic() + DEADLINE_S
     while not _chunk_files(out):
         assert proc.poll() is None, proc.communicate()

@@ -90,3 +90,22 @@ def test_ctrl_c_stops_a_running_study_with_one_line(tmp_path):
     assert stderr.strip().splitlines() == [
         'shimmy_study: error: interrupted; the finished chunks are kept: run again with '
         '--resume']
+
+
+def test_results_are_the_same_bytes_however_the_study_is_cut(tmp_path, monkeypatch):
+    """Assembly streams chunks into fixed row groups: chunk sizes leave no trace."""
+    import pyarrow.parquet as pq
+    from shimmy_ros.core.study import results
+    monkeypatch.setattr(results, 'ROW_GROUP_ROWS', 5)
+    spec = tmp_path / 'cut.yaml'
+    spec.write_text('grid: {parameters: {aircraft_mass_kg: {min: 900, max: 1300, count: 16}}}\n'
+                    'quantities: [critical_velocity]\nelasticities: false\n')
+    files = []
+    for size in ('3', '4', '16'):
+        out = tmp_path / f'out{size}'
+        assert study_cli.main([str(spec), '-o', str(out), '--workers', '1', '--quiet',
+                               '--no-figures', '--chunk-size', size]) == 0
+        files.append((out / results.RESULTS).read_bytes())
+    assert files[0] == files[1] == files[2]
+    meta = pq.read_metadata(tmp_path / 'out3' / results.RESULTS)
+    assert [meta.row_group(k).num_rows for k in range(meta.num_row_groups)] == [5, 5, 5, 1]

@@ -33,6 +33,8 @@ SUMMARY = 'summary.json'
 RESULTS = 'results.parquet'
 CHUNKS = 'chunks'
 DIGEST_SUFFIX = '.sha256'
+#: Rows per row group of results.parquet (pyarrow's default: small studies have one).
+ROW_GROUP_ROWS = 1024 * 1024
 DIGEST_FORMAT = 'shimmy_ros.study.digest/1'
 #: Confidence level of the interval on the probability of shimmy.
 CONFIDENCE = 0.95
@@ -248,14 +250,17 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
              spec_sha256: str) -> Path:
     """Write the verified chunks in sample order into results.parquet, one at a time.
 
-    Each chunk is read (and verified against its digest), checked to hold exactly its
-    samples, and written as one row group: the client holds one chunk, never the whole
-    study. The file's digest is computed from what was written, in pieces.
+    Each chunk is read (and verified against its digest) and checked to hold exactly its
+    samples; rows are written in row groups of ROW_GROUP_ROWS whatever the chunk size (the
+    same bytes however the study was cut): the client holds at most a row group and a
+    chunk, never the whole study. The file's digest is computed from what was written, in pieces.
     """
     import pyarrow.parquet as pq
     path = Path(directory) / RESULTS
     tmp = path.with_name(f'{path.name}.{os.getpid()}.tmp')
-    rows = 0
+    pa = _pa()
+    rows = held = 0
+    pending = []
     with pq.ParquetWriter(tmp, table_schema, compression='zstd') as writer:
         for a, b in ranges:
             where = chunk_path(directory, a, b)
@@ -266,8 +271,19 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
             index = table.column('sample_index').to_numpy()
             if not np.array_equal(index, np.arange(a, b)):
                 raise ValueError(f'{where} does not hold the samples {a}..{b - 1}')
-            writer.write_table(table)
+            pending.append(table)
+            held += table.num_rows
+            while held >= ROW_GROUP_ROWS:
+                merged = pa.concat_tables(pending).combine_chunks()
+                writer.write_table(merged.slice(0, ROW_GROUP_ROWS),
+                                   row_group_size=ROW_GROUP_ROWS)
+                pending = [merged.slice(ROW_GROUP_ROWS)]
+                held -= ROW_GROUP_ROWS
             rows += table.num_rows
+        if held or not rows:
+            merged = pa.concat_tables(pending).combine_chunks() if pending else \
+                table_schema.empty_table()
+            writer.write_table(merged, row_group_size=ROW_GROUP_ROWS)
     digest = hashlib.sha256()
     size = 0
     with open(tmp, 'rb') as handle:
