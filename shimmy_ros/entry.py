@@ -46,51 +46,66 @@ def run(module: str, prog: str) -> int:
     return main()
 
 
+#: The module of each console script: its ``main()`` is the tool.
+MODULES = {
+    'gear_sim': 'shimmy_ros.ros.gear_sim',
+    'shimmy_damper': 'shimmy_ros.ros.damper',
+    'shimmy_stability': 'shimmy_ros.tools.stability_cli',
+    'shimmy_simulate': 'shimmy_ros.tools.simulate_cli',
+    'shimmy_resimulate': 'shimmy_ros.tools.resimulate_cli',
+    'shimmy_report': 'shimmy_ros.tools.report_cli',
+    'shimmy_study': 'shimmy_ros.tools.study_cli',
+    'shimmy_play': 'shimmy_ros.ros.play',
+    'shimmy_repair': 'shimmy_ros.tools.repair_cli',
+    'shimmy_fmu': 'shimmy_ros.tools.fmu_cli',
+}
+
+
 def gear_sim() -> int:
     """``gear_sim``."""
-    return run('shimmy_ros.ros.gear_sim', 'gear_sim')
+    return run(MODULES['gear_sim'], 'gear_sim')
 
 
 def shimmy_damper() -> int:
     """``shimmy_damper``."""
-    return run('shimmy_ros.ros.damper', 'shimmy_damper')
+    return run(MODULES['shimmy_damper'], 'shimmy_damper')
 
 
 def shimmy_stability() -> int:
     """``shimmy_stability``."""
-    return run('shimmy_ros.tools.stability_cli', 'shimmy_stability')
+    return run(MODULES['shimmy_stability'], 'shimmy_stability')
 
 
 def shimmy_simulate() -> int:
     """``shimmy_simulate``."""
-    return run('shimmy_ros.tools.simulate_cli', 'shimmy_simulate')
+    return run(MODULES['shimmy_simulate'], 'shimmy_simulate')
 
 
 def shimmy_resimulate() -> int:
     """``shimmy_resimulate``."""
-    return run('shimmy_ros.tools.resimulate_cli', 'shimmy_resimulate')
+    return run(MODULES['shimmy_resimulate'], 'shimmy_resimulate')
 
 
 def shimmy_report() -> int:
     """``shimmy_report``."""
-    return run('shimmy_ros.tools.report_cli', 'shimmy_report')
+    return run(MODULES['shimmy_report'], 'shimmy_report')
 
 
 def shimmy_study() -> int:
     """``shimmy_study``."""
-    return run('shimmy_ros.tools.study_cli', 'shimmy_study')
+    return run(MODULES['shimmy_study'], 'shimmy_study')
 
 
 def shimmy_play() -> int:
     """``shimmy_play``."""
-    return run('shimmy_ros.ros.play', 'shimmy_play')
+    return run(MODULES['shimmy_play'], 'shimmy_play')
 
 
 def shimmy_repair() -> int:
     """``shimmy_repair``."""
-    return run('shimmy_ros.tools.repair_cli', 'shimmy_repair')
+    return run(MODULES['shimmy_repair'], 'shimmy_repair')
 
 
 def shimmy_fmu() -> int:
     """``shimmy_fmu``."""
-    return run('shimmy_ros.tools.fmu_cli', 'shimmy_fmu')
+    return run(MODULES['shimmy_fmu'], 'shimmy_fmu')

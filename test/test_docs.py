@@ -36,6 +36,7 @@ import yaml
 
 from conftest import REPO
 from rosutil import wait_for_output
+from shimmy_ros import entry
 from shimmy_ros.core.control.damper import DAMPER_PARAMS
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.physics.parameters import field_names
@@ -288,7 +289,9 @@ def _parse_console_script(name: str, argv):
         _check_ros_args(name, argv, REPO)
         return
     # what each tool's main does first (run_tool would catch the stop below)
-    module = importlib.import_module(SCRIPTS[name].split(':')[0])
+    target = SCRIPTS[name]
+    module = importlib.import_module(entry.MODULES[name] if target.startswith('shimmy_ros.entry:')
+                                     else target.split(':')[0])
     ros = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
     _parse_only(lambda: module.build_parser().parse_args(argv[:ros]), name, argv[:ros])
 

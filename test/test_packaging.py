@@ -22,11 +22,13 @@ ROSDEP_KEYS = {
     'ament_index_python': 'ament_index_python', 'launch': 'launch', 'launch_ros': 'launch_ros',
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba-pip',
+    'llvmlite': 'python3-numba-pip',             # (numba's own; a study records its version)
     'dask': 'python3-dask-distributed-pip', 'distributed': 'python3-dask-distributed-pip',
     'pyarrow': 'python3-pyarrow-pip', 'zstandard': 'python3-zstandard',
 }
-#: Modules imported only under ``except ImportError`` (optional: lz4-compressed chunks).
-OPTIONAL = {'lz4'}
+#: Modules imported only under ``except ImportError`` (optional: lz4-compressed chunks;
+#: dask-jobqueue for ``shimmy_study --cluster``, installed by the dask key's pip packages).
+OPTIONAL = {'lz4', 'dask_jobqueue'}
 
 
 def _imported(paths):
@@ -60,7 +62,7 @@ def test_package_xml_declares_exactly_what_is_imported_at_run_time():
     files = sorted((REPO / 'shimmy_ros').rglob('*.py')) + sorted((REPO / 'launch').glob('*.py'))
     names, optional = _imported(files)
     third = _third_party(names)
-    assert _third_party(optional) == OPTIONAL
+    assert _third_party(optional - names) == OPTIONAL    # (numpy is guarded once, imported often)
     unknown = third - set(ROSDEP_KEYS)
     assert not unknown, f'imported, with no rosdep key in this test: {sorted(unknown)}'
     # message packages are loaded by type name (messages.py), not imported by name

@@ -118,6 +118,9 @@ class _FakeTaker:
             self._last = self.waiting.pop(0)
         return len(self._last), None
 
+    def publisher(self):
+        return None                       # (rcl gives the publisher's GID; unknown here)
+
     def head(self, n):
         return self._last[:n]
 
