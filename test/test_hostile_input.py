@@ -284,3 +284,24 @@ def test_a_numpy_warning_in_a_tool_is_one_line_of_the_tool(capsys):
     assert common.run_tool('shimmy_x', body) == 0
     err = capsys.readouterr().err
     assert err == 'shimmy_x: warning: overflow encountered in scalar multiply (RuntimeWarning)\n'
+
+
+def test_a_python_warning_in_a_node_is_one_capped_line_of_its_logger():
+    import warnings
+
+    from shimmy_ros.ros.process import log_warning
+    lines = []
+
+    class Logger:
+        def warning(self, text):
+            lines.append(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter('always')
+        warnings.showwarning = lambda *a, **k: log_warning(Logger(), *a, **k)
+        import numpy as np
+        with np.errstate(divide='warn'):
+            np.float64(1.0) / np.float64(0.0)
+        warnings.warn('x' * 5000, DeprecationWarning)
+    assert len(lines) == 2
+    assert 'divide by zero' in lines[0] and '(RuntimeWarning)' in lines[0]
+    assert '\n' not in lines[1] and len(lines[1]) <= 300 and lines[1].endswith('...')

@@ -10,11 +10,15 @@ completing it too. A node whose ``paced_loop(executor, done)`` returns True (gea
 real time) has run its own loop instead, serving the executor from it. Exit status: the
 node's ``exit_code`` (0 when it has none), or 2 when it cannot start (malformed
 ``--ros-args``, or a :class:`~shimmy_ros.core.errors.ShimmyError` from its construction:
-one line says why).
+one line says why). Python warnings the node does not handle itself (numpy's
+floating-point ones, a library's deprecation) go to the node's logger (and so /rosout) as one
+capped line each, once per place, not as Python's source quote on stderr.
 """
 
+import functools
 import signal
 from typing import Callable, List, Optional
+import warnings
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -23,10 +27,15 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from shimmy_ros.core.errors import ShimmyError
+from shimmy_ros.core.errors import capped, ShimmyError
 from shimmy_ros.ros import middleware
 
 EXIT_OK, EXIT_STARTUP = 0, 2
+
+
+def log_warning(logger, message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` for a node: one capped line to the node's logger."""
+    logger.warning(capped(f'{message} ({category.__name__})'))
 
 
 def run_node(name: str, make_node: Callable[[Future], Node],
@@ -50,6 +59,8 @@ def run_node(name: str, make_node: Callable[[Future], Node],
         signal.signal(signum, on_signal)
     node = None
     code = EXIT_OK
+    previous_showwarning = warnings.showwarning
+    warnings.showwarning = functools.partial(log_warning, logger)
     try:
         node = make_node(done)
         executor = EventsExecutor()
@@ -71,4 +82,5 @@ def run_node(name: str, make_node: Callable[[Future], Node],
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        warnings.showwarning = previous_showwarning
     return code
