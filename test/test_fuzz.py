@@ -547,17 +547,17 @@ def test_study_refusals_name_what_was_refused(results):
     for job, result in zip(corpus.jobs, got):
         if job.get('study'):
             lines.setdefault(job['study'], []).append(result['stderr'].strip())
-    assert 'is given twice (line 2, column 1)' in lines['duplicate'][0]
+    assert 'line 2, column 1: a key given twice' in lines['duplicate'][0]
     assert "must be a number, got '0x10'" in lines['hex'][0]
     assert "must be a number, got '1:30'" in lines['sexagesimal'][0]
     assert 'an integer of 4300 digits' in lines['digits'][0]
-    assert 'anchors and aliases are not accepted' in lines['laughs'][0]
+    assert 'an anchor (&name) is not accepted' in lines['laughs'][0]
     assert 'name: must be a name of 1-64 letters' in lines['up_name'][0]
     assert 'this axis can have at most 15258' in lines['four_axes'][0]
     assert 'more than the limit of 1000000 steps' in lines['long_run'][0]
     assert 'speeds, more than the limit of 256' in lines['many_speeds'][0]
     assert 'not UTF-8 text (byte 0xff at offset 7)' in lines['non_utf8'][0]
-    assert 'cannot be analysed' in lines['tiny'][1]
+    assert 'the range the model is analysed over' in lines['tiny'][1]
     peer = lines['scheduler']
     assert peer[0] == ("shimmy_study: error: --scheduler: 'foo' has no port (expected "
                        'tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786)')
