@@ -15,7 +15,7 @@ import pytest
 from std_srvs.srv import SetBool
 
 from conftest import REPO
-from rosutil import node_env, Probe
+from rosutil import node_env, Probe, wait_for_output
 from shimmy_ros.core.analysis import plots, run_report, stability
 from shimmy_ros.core.formats import mcap_io
 from shimmy_ros.core.formats import messages as msgs
@@ -75,9 +75,11 @@ def test_play_waits_for_one_subscriber_of_one_of_its_topics_and_says_so(tmp_path
                                '--wait-for-subscribers', '1'], cwd=REPO, env=node_env(),
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
+        # subscribe only once it waits (a subscriber there before it starts is matched at once)
+        early = wait_for_output(player, 'waiting for 1 subscriber', timeout=120.0)
         got = probe.subscribe('gear_states', msgs.Qos('reliable', 'volatile', 100))
         probe.spin_until(lambda: len(got) == 50, timeout=60.0, what='all 50 states')
-        out = player.communicate(timeout=30)[0].decode()
+        out = early + player.communicate(timeout=30)[0].decode()
     finally:
         probe.close()
         if player.poll() is None:

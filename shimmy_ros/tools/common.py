@@ -13,10 +13,12 @@ import argparse
 import functools
 import math
 import os
+import signal
 import sys
 from typing import Callable, Optional, Sequence
 import warnings
 
+from shimmy_ros.core import interrupt
 from shimmy_ros.core.errors import brief, capped, ShimmyError
 
 EXIT_DIVERGED = 1
@@ -55,6 +57,10 @@ def run_tool(prog: str, body: Callable[[], int]) -> int:
     library's deprecation) come out as one capped ``prog: warning:`` line each, once per
     place, not as Python's two-line source quote.
     """
+    try:                                        # a Ctrl-C a library swallows is still seen
+        signal.signal(signal.SIGINT, interrupt.handler)
+    except ValueError:                          # (not the main thread: left as it is)
+        pass
     with warnings.catch_warnings():
         warnings.showwarning = functools.partial(_show_warning, prog)
         return _run_body(prog, body)

@@ -34,6 +34,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from shimmy_ros.core import interrupt
 from shimmy_ros.core.analysis import stability
 from shimmy_ros.core.physics import model
 from shimmy_ros.core.physics.compiled import njit
@@ -502,6 +503,7 @@ def critical_velocities(coefficients: np.ndarray,
     rng = (float(grid[0]), float(grid[-1]))
     out = np.empty((coefs.shape[0], 5))
     for a in range(0, coefs.shape[0], BATCH):       # Ctrl-C is seen between batches
+        interrupt.check()
         out[a:a + BATCH] = _critical_batch(coefs[a:a + BATCH], grid, float(xtol_m_s),
                                            _TORSION, _LATERAL)
     onset = out[:, 2].astype(np.int64)
@@ -540,6 +542,7 @@ def spectral_abscissae(coefficients: np.ndarray, speeds_m_s: Sequence[float]) ->
     speeds = np.ascontiguousarray(speeds_m_s, dtype=float)
     out = np.empty((coefs.shape[0], speeds.shape[0]))
     for a in range(0, coefs.shape[0], BATCH):
+        interrupt.check()
         out[a:a + BATCH] = _abscissa_batch(coefs[a:a + BATCH], speeds)
     return out
 
