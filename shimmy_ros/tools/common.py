@@ -58,12 +58,16 @@ def run_tool(prog: str, body: Callable[[], int]) -> int:
     place, not as Python's two-line source quote.
     """
     try:                                        # a Ctrl-C a library swallows is still seen
-        signal.signal(signal.SIGINT, interrupt.handler)
+        previous = signal.signal(signal.SIGINT, interrupt.handler)
     except ValueError:                          # (not the main thread: left as it is)
-        pass
-    with warnings.catch_warnings():
-        warnings.showwarning = functools.partial(_show_warning, prog)
-        return _run_body(prog, body)
+        previous = None
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = functools.partial(_show_warning, prog)
+            return _run_body(prog, body)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _run_body(prog: str, body: Callable[[], int]) -> int:
