@@ -254,8 +254,11 @@ class Drive:
         """Run the next grid period; publish and record it. False when it diverged."""
         if self._timebase_dirty:
             self._announce_timebase()
+        before = self.stamp_ns()
         values = self.session.step_period()
         stamp = self.stamp_ns(self.pacer.consume())
+        if self.session.fault_events:
+            self.publish_fault_events(before)
         if values is None:
             self._on_divergence()
             return False

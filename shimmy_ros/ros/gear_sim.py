@@ -38,6 +38,7 @@ from shimmy_ros.core.run.inputs import RejectionLog
 from shimmy_ros.core.run.monitor import run_status, RunReport, STATUS_SUFFIX
 from shimmy_ros.core.run.pacing import Pacer, TimingStats
 from shimmy_ros.core.run.replay import run_metadata
+from shimmy_ros.core.run.scenario import load_scenario
 from shimmy_ros.core.run.session import (
     changed_settings, GearSession, LOOP_SETTINGS, SpeedSchedule, VELOCITY_SETTINGS)
 from shimmy_ros.core.text import MODE_NAMES, runway_phrase
@@ -207,6 +208,8 @@ class GearSimNode(Drive, Node):
             session = GearSession(params, SpeedSchedule.from_settings(self.p), profile, dt,
                                   steps, self.p['initial_disturbance_rad'])
             session.configure_rig(self.p)
+            if self.p['scenario_file']:
+                session.set_scenario(load_scenario(Path(self.p['scenario_file'])))
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
         self.lockstep = self._lockstep_wanted(session)
@@ -242,6 +245,17 @@ class GearSimNode(Drive, Node):
             f'message arrives; {MODE_NAMES[self.mode]} at {1.0 / s.period_s:g} Hz '
             f'({s.steps_per_period} x {s.sim.dt_s * 1e3:g} ms RK4 steps); critical velocity '
             f'{critical}; {rec}')
+
+    def publish_fault_events(self, log_ns: int) -> None:
+        """Publish, record and log the scenario's starts and ends (of the period just run)."""
+        for fields in self.session.take_fault_events():
+            fields = dict(fields)
+            kind = fields.pop('event')
+            message = msgs.event(kind, sim_time_s=fields['t_s'], **fields)
+            self.reports.publish('events', message, log_ns)
+            self.log.info(f'scenario: {fields["fault"]} ({fields["fault_kind"]}) '
+                          f'{"starts" if kind == "fault_start" else "ends"} at t = '
+                          f'{fields["t_s"]:.3f} s')
 
     def _event(self, kind: str, log_ns=_NOW, **fields) -> None:
         """Publish and record a state-changing event (what a replay must repeat)."""

@@ -21,6 +21,7 @@ from shimmy_ros.core.physics.parameters import (
 from shimmy_ros.core.progress import Progress
 from shimmy_ros.core.run.closed_loop import LockstepLoop
 from shimmy_ros.core.run.replay import check_setting, offline_topics, run_metadata, RunEngine
+from shimmy_ros.core.run.scenario import load_scenario
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.core.text import plural
@@ -35,6 +36,7 @@ EPILOG = """examples:
   shimmy_simulate --runway bump:0.03:1.0:20 --speed 10 --duration 5
   shimmy_simulate --speed 25 --damper-gain 10 --duration 5     # closed loop: gear + damper
   shimmy_simulate --speed 25 --damper-gain 10 --node-param sensors.imu.latency_s=0.005
+  shimmy_simulate --speed 25 --damper-gain 10 --scenario config/scenario_sensor_freeze.yaml
 
 --damper-gain runs the lockstep closed loop of gear_sim and shimmy_damper in one process
 (the IMU and the actuator on, at the output rate): the file is the one the node pair writes
@@ -128,6 +130,9 @@ def build_parser():
     parser.add_argument('--node-param', dest='node_params', action='append', default=[],
                         metavar='NAME=VALUE', help='a gear_sim parameter of the run '
                         '(actuator.*, sensors.*; repeatable)')
+    parser.add_argument('--scenario', type=Path, metavar='FILE',
+                        help='fault scenario YAML: sensor, actuator and runway events '
+                             '(docs/faults.md)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     return parser
 
@@ -188,10 +193,15 @@ def _simulate(args) -> int:
         check_setting(name, value, PROG, ShimmyError)
     gear_file = args.params or default_parameter_file()
     node['gear_file'] = str(gear_file)
+    scenario = None
+    if args.scenario is not None:
+        scenario = load_scenario(args.scenario)
+        node['scenario_file'] = str(args.scenario)
     params = apply_overrides(load_parameters(gear_file), args.overrides)
     session = GearSession(params, SpeedSchedule.from_settings(node), runway.from_settings(node),
                           args.step, steps, args.disturbance)
     session.configure_rig(node)
+    session.set_scenario(scenario)
     loop = None
     if args.damper_gain is not None:
         damper = YawRateDamper(args.damper_gain, args.damper_limit)
@@ -214,6 +224,7 @@ def _simulate(args) -> int:
             published = engine.run(n, progress=bar)
         else:
             loop.write, loop.clock = engine.write, True
+            loop.fault_sink = engine.write_fault_events
             published = 0
             while published < n and not session.diverged:
                 published += loop.run(min(n - published, 1000))

@@ -205,6 +205,9 @@ class SensorSuite:
         self._pending: Deque[Tuple[int, str, bytes]] = collections.deque()
         self._last_counts: Optional[int] = None
         self.samples = {'imu': 0, 'yaw_encoder': 0}
+        #: A fault scenario acting on the outputs (:class:`~shimmy_ros.core.run.scenario.
+        #: ScenarioRun`), or None; only :meth:`after_period` applies it.
+        self.faults = None
         if imu is not None:
             self._imu_layout = fl.imu_layout(imu.frame_id)
             self.gyro_sd = sample_sd(imu.gyro_noise_density, imu.timing, period_s)
@@ -295,20 +298,36 @@ class SensorSuite:
             gyro = (psi_dot + imu.gyro_bias_rad_s) + self.gyro_sd * self._gyro.normal(index)
             lateral = (axle_acceleration + imu.accel_bias_m_s2) \
                 + self.accel_sd * self._accel.normal(index)
-            self.samples['imu'] += 1
-            new.append((period + imu.timing.latency_periods, 'imu',
-                        self._imu_one.encode(stamp_ns, gyro, lateral)))
+            faults = self.faults
+            if faults is None or not faults.dropped('imu'):
+                if faults is not None:
+                    gyro = faults.sensor_value('gyro', gyro, period)
+                    lateral = faults.sensor_value('accel', lateral, period)
+                self.samples['imu'] += 1
+                new.append((period + imu.timing.latency_periods, 'imu',
+                            self._imu_one.encode(stamp_ns, gyro, lateral)))
         encoder = self.encoder
         if encoder is not None and period % encoder.timing.every_periods == 0:
             res = encoder.resolution_rad
+            faults = self.faults
+            if faults is not None:
+                psi = faults.sensor_value('encoder', psi, period)
+                res = faults.resolution(res)
             counts = float(round(psi / res))
             previous = counts if self._last_counts is None else self._last_counts
             self._last_counts = counts
             interval = encoder.timing.every_periods * self.period_s
-            self.samples['yaw_encoder'] += 1
-            new.append((period + encoder.timing.latency_periods, 'yaw_encoder',
-                        self._encoder_one.encode(stamp_ns, counts * res,
-                                                 (counts - previous) * res / interval)))
+            last_res = res
+            if faults is not None:        # (a scenario may have changed the resolution)
+                last_res, self._last_res = getattr(self, '_last_res', res), res
+            if last_res == res:
+                rate = (counts - previous) * res / interval
+            else:
+                rate = (counts * res - previous * last_res) / interval
+            if faults is None or not faults.dropped('yaw_encoder'):
+                self.samples['yaw_encoder'] += 1
+                new.append((period + encoder.timing.latency_periods, 'yaw_encoder',
+                            self._encoder_one.encode(stamp_ns, counts * res, rate)))
         if not new and not self._pending:
             return []
         return [(key, data) for _, key, data in self._emit(new, period)]

@@ -84,6 +84,9 @@ class LockstepLoop:
         self._wrench = fl.WrenchEncoder()
         self._clock = fl.ClockEncoder()
         self.clock = False              # also write /clock each period (as the node does)
+        #: Called with the stamp before each period when the scenario started or ended
+        #: events in it (RunEngine.write_fault_events); None: they are dropped.
+        self.fault_sink: Optional[Callable[[int], None]] = None
         self._max_command = session.actuator.limits.max_command_nm
 
     def stamp_ns(self) -> int:
@@ -95,7 +98,13 @@ class LockstepLoop:
         s = self.session
         h = self.history
         for done in range(n_periods):
+            before = self.stamp_ns()
             values = s.step_period()
+            if s.fault_events:
+                if self.fault_sink is not None:
+                    self.fault_sink(before)
+                else:
+                    s.take_fault_events()
             if values is None:
                 return done
             stamp = self.stamp_ns()

@@ -40,6 +40,8 @@ from shimmy_ros.core.physics.integrate import sample_profile, Status
 from shimmy_ros.core.physics.model import N_STATES, State
 from shimmy_ros.core.physics.parameters import apply_overrides, from_recorded, GearParameters
 from shimmy_ros.core.progress import Progress
+from shimmy_ros.core.run import stepper
+from shimmy_ros.core.run.scenario import Scenario
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.core.text import plural
@@ -62,6 +64,8 @@ MAX_STEPS_PER_PERIOD = 10_000
 #: Most periods a replay runs (a year at 1 kHz): a bound on what metadata can ask for.
 MAX_PERIODS = 365 * 24 * 3600 * 1000
 POINTS_ENCODING = 'float64le-base64'
+#: Events a run's scenario writes (a replay writes its own: the recorded ones are not copied).
+FAULT_EVENTS = ('fault_start', 'fault_end')
 
 
 @dataclasses.dataclass(order=True)
@@ -146,7 +150,13 @@ class RunEngine:
     # inputs ---------------------------------------------------------------------------------
 
     def apply(self, item: TimedInput) -> None:
-        """Apply one recorded input; rejected ones are counted, as in the node."""
+        """Apply one recorded input; rejected ones are counted, as in the node.
+
+        A recorded fault event is not copied: the replay's scenario makes its own.
+        """
+        if item.key == 'events' and b'fault_' in item.data and \
+                _event_of(self._codec['events'], item)['event'] in FAULT_EVENTS:
+            return
         self.write(item.key, item.write_ns, item.data)
         s = self.session
         try:
@@ -208,6 +218,8 @@ class RunEngine:
         between inputs are integrated and written as blocks; the file is the one
         :meth:`run_by_period` writes.
         """
+        if self.session.faults is not None:
+            return self.run_stepped(n_periods, inputs, progress, until_ns)
         pending = sorted(inputs)
         i = 0
         done = 0
@@ -303,6 +315,59 @@ class RunEngine:
                                          [self._clocks.encode_many(stamp_ns=stamp)])
             return k + 1, k
         return k, k
+
+    def run_stepped(self, n_periods: int, inputs: Sequence[TimedInput] = (),
+                    progress: Optional[Progress] = None, until_ns: Optional[int] = None
+                    ) -> int:
+        """The node's loop period by period (a run under a fault scenario); as :meth:`run`.
+
+        Each period is one call of the session's period step (which applies the
+        scenario), its messages encoded as the node encodes them, and the scenario's
+        starts and ends written to ``events`` at the stamp of the period they begin.
+        """
+        pending = sorted(inputs)
+        i = 0
+        done = 0
+        published = 0
+        s = self.session
+        states, wrench, clock = fl.JointStateEncoder(), fl.WrenchEncoder(), fl.ClockEncoder()
+        while done < n_periods and (until_ns is None or self.stamp_ns() < until_ns):
+            i = self._apply_due(pending, i)
+            if s.diverged or s.paused:
+                break
+            before = self.stamp_ns()
+            values = s.step_period()
+            self.write_fault_events(before)
+            done += 1
+            stamp = self.stamp_ns()
+            if values is None:
+                if self._clock:
+                    self.write('clock', stamp, clock.encode(stamp))
+                break
+            v = values.tolist()
+            self.write('gear_states', stamp, states.encode(stamp, v[stepper.POSITION],
+                                                           v[stepper.VELOCITY]))
+            self.write('tire_wrench', stamp, wrench.encode(stamp, v[stepper.FORCE],
+                                                           v[stepper.TORQUE]))
+            if self._clock:
+                self.write('clock', stamp, clock.encode(stamp))
+            for key, data in s.rig_messages(stamp):
+                self.write(key, stamp, data)
+            published += 1
+            if progress is not None and done % 1000 == 0:
+                progress.update(s.sim.time_s)
+        self.ran = done
+        for item in pending[i:]:
+            self.write(item.key, item.write_ns, item.data)
+        return published
+
+    def write_fault_events(self, log_ns: int) -> None:
+        """Write the scenario's starts and ends the last period step made."""
+        for fields in self.session.take_fault_events():
+            fields = dict(fields)
+            kind = fields.pop('event')
+            self.write('events', log_ns, self._codec['events'].encode(
+                msgs.event(kind, sim_time_s=fields['t_s'], **fields)))
 
     def run_by_period(self, n_periods: int, inputs: Sequence[TimedInput] = (),
                       until_ns: Optional[int] = None) -> int:
@@ -457,7 +522,7 @@ def run_metadata(session: GearSession, node: Dict[str, Any], epoch_ns: int,
     A profile that the run settings do not rebuild (a CSV, a ``runway_profile`` message)
     goes in as its points, so that a replay never needs (nor opens) the file it came from.
     """
-    profile = session.sim.profile
+    profile = session.base_profile
     meta = {'package_version': __version__, 'gear_parameters': session.params.to_dict(),
             'node_parameters': node, 'runway_profile': profile.source,
             'mode': source, 'topics': topics, 'model_step_s': session.sim.dt_s,
@@ -466,6 +531,8 @@ def run_metadata(session: GearSession, node: Dict[str, Any], epoch_ns: int,
             'epoch_ns': epoch_ns, 'period_s': session.period_s, 'start': session.snapshot()}
     if profile.source.get('kind') not in BUILT_IN_PROFILES:
         meta['runway_points'] = profile_points(profile)
+    if session.faults is not None:
+        meta['scenario'] = session.faults.scenario.to_dict()
     meta.update(extra or {})
     return meta
 
@@ -580,6 +647,8 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
                           initial_disturbance_rad=0.0)
     try:
         session.configure_rig(node)
+        if 'scenario' in meta:
+            session.set_scenario(Scenario.from_data(meta['scenario'], f'{where} scenario'))
         session.restore(start)
     except ShimmyError as exc:
         raise RunFileError(f'{where} start: {exc}') from None

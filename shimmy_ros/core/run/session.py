@@ -16,6 +16,7 @@ from typing import Any, Deque, Dict, List, Optional, Tuple
 import numpy as np
 
 from shimmy_ros.core.analysis import oscillation, stability, verdict as verdicts
+from shimmy_ros.core.control.actuator import check_command
 from shimmy_ros.core.errors import InputError, ShimmyError
 from shimmy_ros.core.physics.integrate import (
     _LIMIT_INDEX, _LIMIT_VALUE, check_speed, Simulator, Status)
@@ -24,6 +25,7 @@ from shimmy_ros.core.physics.parameters import convert_value, from_mapping, Gear
 from shimmy_ros.core.physics.runway import flat, RunwayProfile
 from shimmy_ros.core.run import stepper
 from shimmy_ros.core.run.rig import Rig
+from shimmy_ros.core.run.scenario import Scenario, ScenarioRun
 from shimmy_ros.core.run.settings import choices_of
 
 
@@ -147,6 +149,10 @@ class GearSession:
             (None, None)
         self.linear = verdicts.LinearAnalysis(params)
         self.rig: Optional[Rig] = None
+        #: The fault scenario of the run (:meth:`set_scenario`), and the starts and ends
+        #: of its events not yet taken by the caller (:meth:`take_fault_events`).
+        self.faults: Optional[ScenarioRun] = None
+        self.fault_events: List[Dict[str, Any]] = []
         self._allocate()
         if initial_disturbance_rad:
             self.sim.disturb(initial_disturbance_rad)
@@ -244,8 +250,42 @@ class GearSession:
         self.external_speed_m_s = None
 
     def set_profile(self, profile: RunwayProfile) -> None:
-        """Replace the runway profile; the distance travelled is kept."""
+        """Replace the runway profile; the distance travelled is kept.
+
+        Under a scenario this is the base runway: the runway events fired so far are laid
+        over it.
+        """
+        if self.faults is not None:
+            profile = self.faults.profile(profile)
         self.sim.set_profile(profile)
+
+    @property
+    def base_profile(self) -> RunwayProfile:
+        """The runway without the scenario's runway events (what a replay starts from)."""
+        if self.faults is not None and self.faults.base_profile is not None:
+            return self.faults.base_profile
+        return self.sim.profile
+
+    def set_scenario(self, scenario: Optional[Scenario]) -> Optional[ScenarioRun]:
+        """Apply a fault scenario from the next period (after :meth:`configure_rig`).
+
+        Raises ScenarioError when an event needs a part the run lacks (the actuator, a
+        sensor).
+        """
+        if scenario is None:
+            return None
+        faults = ScenarioRun(scenario, self.sim.dt_s, self.period_s)
+        faults.check(self.rig)
+        faults.base_profile = self.sim.profile
+        self.faults = faults
+        if self.rig is not None and self.rig.sensors is not None:
+            self.rig.sensors.faults = faults
+        return faults
+
+    def take_fault_events(self) -> List[Dict[str, Any]]:
+        """The scenario's starts and ends since the last call (event message fields)."""
+        events, self.fault_events = self.fault_events, []
+        return events
 
     def configure_rig(self, settings: Dict[str, Any]) -> Optional[Rig]:
         """Set up the actuator and sensors the run settings enable (before the first period)."""
@@ -273,6 +313,11 @@ class GearSession:
         if self.actuator is None:
             raise InputError('actuator command while actuator.enabled is false',
                              'command_no_actuator')
+        if self.faults is not None:
+            extra = self.faults.command_fate()
+            if extra is None:                    # a command-loss fault: it never arrives
+                return check_command(torque_nm, self.actuator.limits.max_command_nm)
+            return self.actuator.command(torque_nm, self.sim.steps + extra)
         return self.actuator.command(torque_nm, self.sim.steps)
 
     def set_external_speed(self, speed_m_s: float) -> None:
@@ -314,6 +359,8 @@ class GearSession:
                 'schedule': dataclasses.asdict(self.schedule)}
         if self.rig is not None:
             snap['rig'] = self.rig.snapshot()
+        if self.faults is not None:
+            snap['scenario'] = self.faults.snapshot()
         return snap
 
     def restore(self, snapshot: dict) -> None:
@@ -325,6 +372,9 @@ class GearSession:
         self.schedule = SpeedSchedule(**snapshot['schedule'])
         if self.rig is not None and 'rig' in snapshot:
             self.rig.restore(snapshot['rig'])
+        if self.faults is not None and 'scenario' in snapshot:
+            self.faults.restore(snapshot['scenario'])
+            self.sim.set_profile(self.faults.profile(self.base_profile))
 
     # stepping ----------------------------------------------------------------------------
 
@@ -358,8 +408,18 @@ class GearSession:
             self._speeds.fill(self.schedule.constant_m_s)
         else:
             self._speeds[:] = self.schedule.speeds(sim.time_s, sim.dt_s, n)
+        faults = self.faults
+        if faults is not None:
+            events, runway_changed = faults.begin_period(sim.steps, float(self._speeds[0]),
+                                                         sim.state, sim.distance_m)
+            self.fault_events.extend(events)
+            if runway_changed:
+                sim.set_profile(faults.profile(self.base_profile))
         if self.rig is not None and self.rig.actuator is not None:
+            last_applied = float(self._moments[-1])
             self.rig.actuator.fill(sim.steps, self._moments)
+            if faults is not None:
+                faults.moments(self._moments, last_applied)
         x = self._x
         if sim.state is not x:                  # reset, disturbed or restored: take it over
             x[:] = sim.state

@@ -74,6 +74,9 @@ NODE_PARAMS = [
     NodeParam('runway.csv_file', '', 'CSV profile (distance_m,elevation_m)'),
     NodeParam('runway.max_points', 200_000, 'runway_profile messages with more poses are '
               'rejected', read_only=False, limits=(2, 200_000)),
+    NodeParam('scenario_file', '', 'fault scenario YAML (docs/faults.md): sensor, actuator '
+              'and runway events triggered by time, speed or state, published on ~/events; '
+              'empty: none'),
     NodeParam('record', True, 'record the run to MCAP from the start (~/record toggles it)'),
     NodeParam('record_dir', 'shimmy_runs', 'directory for run files (created if missing)'),
     NodeParam('record_flush_interval_s', 1.0, 'close a chunk and sync the file at least this '
