@@ -441,6 +441,23 @@ def run_critical_speed(series):
     return linear.critical_velocity().speed_m_s, 'closed loop' if linear.closed else 'open loop'
 
 
+def _fault_spans(axes, series) -> None:
+    """Shade each run's fault intervals on every time axis, labelled on the first."""
+    colours = ('tab:red', 'tab:orange', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:olive')
+    k = 0
+    for s in series:
+        end_of_run = float(s.time_s[-1]) if s.time_s.size else 0.0
+        for name, start, end in getattr(s, 'fault_spans', ()):
+            stop = end_of_run if end is None else end
+            colour = colours[k % len(colours)]
+            k += 1
+            for ax in axes:
+                ax.axvspan(start, max(stop, start), color=colour, alpha=0.15, lw=0)
+            label = name if len(series) == 1 else f'{s.name}: {name}'
+            axes[0].annotate(label, (start, 1.0 - 0.06 * (k % 5)), xycoords=(
+                'data', 'axes fraction'), fontsize=7, va='top', color=colour)
+
+
 def write_run_plots(series, directory: Path) -> List[Path]:
     """Write PNG plots of runs (run_report.RunSeries, overlaid).
 
@@ -473,6 +490,7 @@ def write_run_plots(series, directory: Path) -> List[Path]:
         if rig and s.applied_nm.size:
             axes[1].plot(s.applied_time_s, s.applied_nm, lw=0.7, ls='--',
                          label=f'{s.name}: applied')
+    _fault_spans(axes, series)
     ax1.set_ylabel('shimmy angle psi (deg)')
     if rig:
         axes[1].set_ylabel('strut-axis moment (N m)')

@@ -14,7 +14,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 import warnings
 
 import numpy as np
@@ -31,6 +31,8 @@ from shimmy_ros.core.run.settings import defaults
 
 #: A final stretch counts as constant speed while the speed stays within this fraction.
 CONSTANT_SPEED_TOLERANCE = 0.01
+#: Most fault events a report keeps of one run (a scenario has at most 100 events).
+MAX_FAULTS = 400
 #: The growth estimate skips the first part of the stretch (transients of other modes), s.
 SKIP_S = 0.5
 #: The growth estimate uses only the small-amplitude (linear) part of a growing response:
@@ -56,6 +58,10 @@ class RunSeries:
     #: the moment the actuator applied (stamp from the first state, s; N m), if recorded
     applied_time_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     applied_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    #: the fault scenario's events: (name, start, end or None while still active), s from
+    #: the first state (their log times)
+    fault_spans: List[Tuple[str, float, Optional[float]]] = dataclasses.field(
+        default_factory=list)
 
 
 class _Channel:
@@ -78,6 +84,7 @@ class _Channel:
         self.ordered = True
         self.error: Optional[str] = None
         self.diverged = False
+        self.faults: List[Tuple[int, str, str]] = []    # (log ns, start/end, fault name)
 
     def add(self, log: np.ndarray, seq: np.ndarray, **columns: np.ndarray) -> None:
         if log.size == 0:
@@ -185,6 +192,10 @@ def _events(channel: _Channel, batch, select: np.ndarray, codec) -> None:
             continue
         channel.diverged = channel.diverged or (
             isinstance(event, dict) and event.get('event') == 'diverged')
+        if isinstance(event, dict) and event.get('event') in ('fault_start', 'fault_end') \
+                and isinstance(event.get('fault'), str) and len(channel.faults) < MAX_FAULTS:
+            channel.faults.append((int(batch.log_time[k]), event['event'],
+                                   event['fault'][:100]))
     channel.add(batch.log_time[select], batch.sequence[select])
 
 
@@ -325,9 +336,30 @@ def load_series(path: Path, library: Optional[MessageLibrary] = None,
             rig[key] = ((cols[time_column] - t0) * 1e-9, cols['torque'])
     empty = (np.zeros(0), np.zeros(0))
     command, applied = rig.get('actuator_command', empty), rig.get('actuator_applied', empty)
+    events = _choose(channels, topics, 'events', by_type=False)
     return RunSeries(Path(path).name, t, columns['psi'], columns['delta'], speed,
                      force[:n] if n else np.zeros(0), bool(diverged), meta,
-                     command[0], command[1], applied[0], applied[1])
+                     command[0], command[1], applied[0], applied[1],
+                     fault_spans(events.faults if events is not None else [], t0))
+
+
+def fault_spans(faults: List[Tuple[int, str, str]], t0_ns: int
+                ) -> List[Tuple[str, float, Optional[float]]]:
+    """(name, start, end) of each fault interval from its start and end events, s from t0.
+
+    An event still active at the end of the file has end None.
+    """
+    spans: List[Tuple[str, float, Optional[float]]] = []
+    open_at: Dict[str, int] = {}
+    for log_ns, what, name in sorted(faults):
+        t = (log_ns - t0_ns) * 1e-9
+        if what == 'fault_start':
+            open_at[name] = len(spans)
+            spans.append((name, t, None))
+        elif name in open_at:
+            i = open_at.pop(name)
+            spans[i] = (name, spans[i][1], t)
+    return spans
 
 
 class _Unordered(Exception):

@@ -476,7 +476,7 @@ class ScenarioRun:
     # the actuator ------------------------------------------------------------------------------
 
     def moments(self, moments: np.ndarray, last_applied_nm: float) -> None:
-        """Apply the active actuator faults to the period's moments (in place)."""
+        """Apply the active actuator faults to the moments of the period, in place."""
         for i, event in zip(self._active_index, self._active):
             kind = event.kind
             if kind == 'actuator_stuck':
