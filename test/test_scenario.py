@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from conftest import REPO
+from runfiles import rewrite
 from shimmy_ros.core.analysis.run_report import load_series
 from shimmy_ros.core.control.damper import YawRateDamper
+from shimmy_ros.core.formats import mcap_io
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import yaw_rate_from_imu_cdr
 from shimmy_ros.core.formats.mcap_io import read_run
@@ -216,7 +218,8 @@ def test_a_bump_shows_in_the_runway_input_and_a_patch_has_its_class_roughness():
     assert rms['E'] / rms['A'] == pytest.approx(ratio, rel=1e-6)
 
 
-def test_a_shipped_scenario_resimulates_byte_for_byte_and_its_report_shades_it(tmp_path):
+def test_a_shipped_scenario_resimulates_byte_for_byte_and_its_report_shades_it(
+        tmp_path, capsys):
     scenario = REPO / 'config' / 'scenario_actuator_stuck.yaml'
     first, again = tmp_path / 'a.mcap', tmp_path / 'b.mcap'
     assert simulate_cli.main(['--speed', '25', '--damper-gain', '10', '--duration', '3',
@@ -234,6 +237,18 @@ def test_a_shipped_scenario_resimulates_byte_for_byte_and_its_report_shades_it(t
         ('fault_start', 'bump'), ('fault_start', 'actuator stuck'), ('fault_end', 'bump'),
         ('fault_end', 'actuator stuck')]
     assert a.run_metadata['scenario'] == load_scenario(scenario).to_dict()
+    # the recording is data: a forged scenario in it is refused with one line
+    for n, forged in enumerate(({'events': [{'kind': 'actuator_stuck',
+                                             'trigger': {'time_s': -1.0}}]}, 'x', None)):
+        def craft(name, values, forged=forged):
+            if name != 'shimmy_ros':
+                return values
+            return mcap_io.encode_metadata(dict(a.run_metadata, scenario=forged))
+        bad = rewrite(first, tmp_path / f'forged{n}.mcap', metadata=craft)
+        assert resimulate_cli.main([str(bad), '-o', str(tmp_path / f'o{n}.mcap'),
+                                    '--quiet']) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and 'scenario' in err[0], err
     series = load_series(first)
     spans = series.fault_spans
     assert [name for name, _, _ in spans] == ['bump', 'actuator stuck']
@@ -247,6 +262,19 @@ def test_a_shipped_scenario_resimulates_byte_for_byte_and_its_report_shades_it(t
     assert [t.get_text() for t in axes[0].texts] == ['bump', 'actuator stuck']
     assert axes[1].patches[1].get_x() == pytest.approx(stuck[1])
     plots._plt().close(fig)
+
+
+def test_too_much_runway_is_refused_and_diagnostics_name_the_active_faults():
+    patches = [{'kind': 'runway_patch', 'name': f'p{i}', 'iso_class': 'C', 'length_m': 2000.0,
+                'seed': i, 'trigger': {'time_s': 0.0}} for i in range(6)]
+    with pytest.raises(ScenarioError, match='more than the limit of 200000'):
+        session(patches)
+    s = session([{'kind': 'actuator_command_loss', 'name': 'loss',
+                  'trigger': {'time_s': 0.0}}], actuator=True)
+    s.step_period()
+    s.command(1.0)
+    assert s.faults.report() == {'scenario.active': 'loss', 'scenario.ended': 0,
+                                 'scenario.commands_lost': 1}
 
 
 def test_every_shipped_scenario_loads():

@@ -7,7 +7,7 @@ shimmy_resimulate of the node's file gives its gear_states byte for byte.
 
 import json
 
-from rosutil import run  # noqa: F401  (the fixture)
+from rosutil import run, start_gear_sim  # noqa: F401  (run: the fixture)
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import read_run
@@ -58,3 +58,15 @@ def test_fault_events_are_published_on_events_and_recorded(run, tmp_path):  # no
     assert resimulate_cli.main([str(path), '-o', str(again), '--quiet']) == 0
     states = recorded.run_metadata['topics']['gear_states']
     assert read_run(again).channels[states].messages == recorded.channels[states].messages
+
+
+def test_a_bad_scenario_file_stops_the_start_with_one_line(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('events: [{kind: sensor_melt, sensor: gyro, trigger: {time_s: 1}}]\n')
+    node, _ = start_gear_sim(tmp_path, ('record:=false', f'scenario_file:={bad}'))
+    try:
+        node.proc.wait(60.0)
+    finally:
+        code = node.stop()
+    lines = [line for line in node.log().splitlines() if 'sensor_melt' in line]
+    assert code == 2 and len(lines) == 1 and str(bad) in lines[0], node.log()

@@ -450,6 +450,8 @@ class GearSimNode(Drive, Node):
                                  else (None, None))
             report.rig_values, report.rig_problems = rig.rig_status(self.session, latency,
                                                                     lockstep)
+        if self.session.faults is not None:
+            report.rig_values.update(self.session.faults.report())
         level, text, values = run_status(self.session, report)
         now = self.now_ns()
         status = (level, self.get_fully_qualified_name() + STATUS_SUFFIX, text, values)

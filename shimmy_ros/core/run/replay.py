@@ -382,7 +382,10 @@ class RunEngine:
             i = self._apply_due(pending, i)
             if s.diverged or s.paused:
                 break
+            before = self.stamp_ns()
             sample = s.run_period()
+            if s.fault_events:
+                self.write_fault_events(before)
             stamp = self.stamp_ns()
             if sample is not None:
                 for key, message in msgs.sample_messages(stamp, sample, s.params):

@@ -52,7 +52,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from shimmy_ros.core.control.sensors import NoiseStream
-from shimmy_ros.core.errors import brief, InputError
+from shimmy_ros.core.errors import brief, InputError, ProfileError
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.model import State
 
@@ -63,6 +63,9 @@ MAX_EVENTS = 100
 MAX_TIME_S = 1e7
 #: Noise stream numbers of the events' noise: this + the event number.
 NOISE_STREAM_BASE = 1000
+#: Profile points of a scenario's bump, and the spacing of a patch's points, m.
+BUMP_POINTS = 201
+PATCH_SPACING_M = 0.05
 SENSORS = ('gyro', 'accel', 'encoder')
 #: Which message each sensor channel travels in.
 SENSOR_MESSAGE = {'gyro': 'imu', 'accel': 'imu', 'encoder': 'yaw_encoder'}
@@ -322,30 +325,51 @@ def bump_shape(x: np.ndarray, height_m: float, length_m: float) -> np.ndarray:
 def patch_shape(event: FaultEvent) -> runway.RunwayProfile:
     """The detrended ISO 8608 patch of a runway_patch event (from 0 to its length)."""
     patch = runway.iso8608(event.value('iso_class'), event.value('seed'),
-                           event.value('length_m'))
+                           event.value('length_m'), PATCH_SPACING_M)
     s, z = patch.distance_m, patch.elevation_m
     length = s[-1]
     z = z - (z[0] + (z[-1] - z[0]) * s / length)
     return runway.RunwayProfile(s, z, patch.source)
 
 
-def compose(base: runway.RunwayProfile, placed: List[Tuple[FaultEvent, float]]
+def points_of(event: FaultEvent) -> int:
+    """Profile points a runway event adds (a bump 201, a patch one per 5 cm)."""
+    if event.kind == 'runway_bump':
+        return BUMP_POINTS
+    return int(round(event.value('length_m') / PATCH_SPACING_M)) + 1
+
+
+def compose(base: runway.RunwayProfile, placed: List[Tuple[FaultEvent, float]],
+            patches: Optional[Dict[int, runway.RunwayProfile]] = None
             ) -> runway.RunwayProfile:
     """The runway ``base`` with the runway events placed at their start distances, m.
 
     Later events are laid over earlier ones; the result keeps the base's ``source``.
+    ``patches`` caches the patch shapes (by id of the event). Raises ProfileError (kind
+    ``profile_oversized``) beyond MAX_PROFILE_POINTS.
     """
+    total = base.distance_m.size + sum(points_of(e) for e, _ in placed)
+    if total > runway.MAX_PROFILE_POINTS:
+        raise ProfileError(f'the runway with the runway events of the scenario would have '
+                           f'{total} points, more than the limit of '
+                           f'{runway.MAX_PROFILE_POINTS}',
+                           'profile_oversized')
     s = base.distance_m
     z = base.elevation_m
     for event, start in placed:
         length = event.value('length_m')
         if event.kind == 'runway_bump':
-            grid = np.union1d(s, start + np.linspace(0.0, length, 201))
+            grid = np.union1d(s, start + np.linspace(0.0, length, BUMP_POINTS))
             z = np.interp(grid, s, z) + bump_shape(grid - start, event.value('height_m'),
                                                    length)
             s = grid
         else:
-            patch = patch_shape(event)
+            if patches is None:
+                patch = patch_shape(event)
+            else:
+                patch = patches.get(id(event))
+                if patch is None:
+                    patch = patches[id(event)] = patch_shape(event)
             outside = (s < start) | (s > start + length)
             ends = np.interp([start, start + length], s, z)
             grid = np.union1d(s[outside], start + patch.distance_m)
@@ -381,12 +405,18 @@ class ScenarioRun:
         self.held: Dict[str, float] = {}         # freeze: the value held, by event index
         self.commands_lost = 0
         self.base_profile: Optional[runway.RunwayProfile] = None
+        self._patches: Dict[int, runway.RunwayProfile] = {}
         self._noise = [NoiseStream(scenario.seed, NOISE_STREAM_BASE + i) for i in range(n)]
         self._active: List[FaultEvent] = []
         self._active_index: List[int] = []
 
-    def check(self, rig) -> None:
-        """Refuse events for parts the run does not have (an actuator, a sensor)."""
+    def check(self, rig, base: runway.RunwayProfile) -> None:
+        """Refuse events for parts the run lacks (an actuator, a sensor), or too much runway."""
+        total = base.distance_m.size + sum(points_of(e) for e in self.scenario.events
+                                           if e.group == 'runway')
+        if total > runway.MAX_PROFILE_POINTS:
+            raise ScenarioError(f'the runway events would make a runway of {total} points, '
+                                f'more than the limit of {runway.MAX_PROFILE_POINTS}')
         for i, event in enumerate(self.scenario.events):
             where = f'scenario events[{i}] ({event.name})'
             if event.group == 'actuator' and (rig is None or rig.actuator is None):
@@ -467,7 +497,13 @@ class ScenarioRun:
         self.base_profile = base
         placed = [(e, self.start_distance[i]) for i, e in enumerate(self.scenario.events)
                   if e.group == 'runway' and self.status[i] != 'waiting']
-        return compose(base, placed) if placed else base
+        return compose(base, placed, self._patches) if placed else base
+
+    def report(self) -> Dict[str, Any]:
+        """Diagnostics values: the active faults, how many ended, commands lost."""
+        return {'scenario.active': ', '.join(e.name for e in self._active) or 'none',
+                'scenario.ended': self.status.count('ended'),
+                'scenario.commands_lost': self.commands_lost}
 
     def active(self, kind: str) -> List[Tuple[int, FaultEvent]]:
         """(index, event) of the active events of one kind."""

@@ -275,7 +275,7 @@ class GearSession:
         if scenario is None:
             return None
         faults = ScenarioRun(scenario, self.sim.dt_s, self.period_s)
-        faults.check(self.rig)
+        faults.check(self.rig, self.sim.profile)
         faults.base_profile = self.sim.profile
         self.faults = faults
         if self.rig is not None and self.rig.sensors is not None:
@@ -414,7 +414,10 @@ class GearSession:
                                                          sim.state, sim.distance_m)
             self.fault_events.extend(events)
             if runway_changed:
-                sim.set_profile(faults.profile(self.base_profile))
+                try:
+                    sim.set_profile(faults.profile(self.base_profile))
+                except ShimmyError as exc:     # (a runway_profile message made it too big)
+                    self.reject(exc)
         if self.rig is not None and self.rig.actuator is not None:
             last_applied = float(self._moments[-1])
             self.rig.actuator.fill(sim.steps, self._moments)
