@@ -36,11 +36,14 @@
   <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-dask-distributed-pip</exec_depend>
   <exec_depend>python3-pyarrow-pip</exec_depend>
+  <!-- the live view: a Foxglove WebSocket server (docs/live_view.md) -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-mcap-pip</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-websockets-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -30,6 +30,8 @@ from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import profile_from_cdr, speed_from_cdr
 from shimmy_ros.core.formats.mcap_io import Recorder
+from shimmy_ros.core.live.server import LiveError, LiveServer
+from shimmy_ros.core.live.stream import node_tap, recorder_channels, TappedRecorder
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     default_parameter_file, from_mapping, load_parameters)
@@ -156,8 +158,9 @@ class GearSimNode(Drive, Node):
         """Recorder, outputs, reports and the rig's port; everything recorded is registered."""
         recorded = {pub.topic_name: (msgs.TOPICS[key].type_name, msgs.TOPICS[key].qos)
                     for key, pub in publishers.items()}
-        self.recorder = Recorder(recorded, library, on_error=lambda m: self.log.error(
-            f'recording stopped, the simulation goes on: {m}'))
+        self.recorder = (TappedRecorder if self.p['foxglove_port'] else Recorder)(
+            recorded, library, on_error=lambda m: self.log.error(
+                f'recording stopped, the simulation goes on: {m}'))
         self.outputs = PeriodOutputs(publishers, self.recorder)
         self.reports = Reports(publishers, self.recorder, library)
         self.rig_link = None
@@ -172,6 +175,23 @@ class GearSimNode(Drive, Node):
             self._names['clock_input'] = '/clock'
             recorded['/clock'] = (msgs.CLOCK, msgs.CLOCK_QOS)
         self.recorder.topics = recorded
+        self._start_live_view(library)
+
+    def _start_live_view(self, library: MessageLibrary) -> None:
+        """foxglove_port: every message published and recorded also goes to a live server."""
+        self.live = None
+        port = self.p['foxglove_port']
+        if not port:
+            return
+        try:
+            self.live = LiveServer(recorder_channels(self.recorder.topics, library), port,
+                                   'gear_sim')
+        except LiveError as exc:
+            for input_port in self.ports:      # no thread left taking from a dying node
+                input_port.close()
+            raise StartupError(f'foxglove_port = {port}: {exc}') from None
+        self.recorder.tap = node_tap(self.live)
+        self.log.info(f'serving Foxglove WebSocket on {self.live.url} (docs/live_view.md)')
 
     def _start_clock(self) -> None:
         """Anchor the time base, open the recording, start the timers."""
@@ -453,6 +473,8 @@ class GearSimNode(Drive, Node):
             port.close()
         if getattr(self, 'analysis', None) is not None:
             self.analysis.close()
+        if getattr(self, 'live', None) is not None:
+            self.live.close(linger_s=0.0)
 
 
 def main(args=None) -> int:

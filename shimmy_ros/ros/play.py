@@ -2,7 +2,9 @@
 
 For pipelines on machines without rosbag2: the recorded CDR bytes are published as they are,
 with the QoS each channel's ``offered_qos_profiles`` records (so a latched runway profile is
-latched again), at the recorded timing scaled by ``--rate``, optionally looped.
+latched again), at the recorded timing scaled by ``--rate``, optionally looped. With
+``--foxglove [PORT]`` they go to a Foxglove WebSocket server on 127.0.0.1 instead, with the
+schemas the file holds: no ROS graph, no rclpy started (docs/live_view.md).
 """
 
 import functools
@@ -17,12 +19,15 @@ from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from shimmy_ros.core import interrupt
 from shimmy_ros.core.errors import brief, RunFileError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.mcap_io import read_run_reporting
 from shimmy_ros.core.formats.yaml_strict import load_strict_yaml
+from shimmy_ros.core.live.stream import file_channels, file_messages
 from shimmy_ros.core.text import plural
 from shimmy_ros.ros.gear_sim import message_class, to_qos
+from shimmy_ros.tools import live
 from shimmy_ros.tools.common import EXIT_REFUSED, number, Parser, run_tool, say, warner
 
 PROG = 'shimmy_play'
@@ -83,6 +88,7 @@ def build_parser():
                         type=functools.partial(number, name='--max-gap', lo=0.0, hi=1e6),
                         help='longest pause between two messages, s of recorded time: longer '
                              f'gaps are shortened to it (default {MAX_GAP_S:g})')
+    live.add_option(parser)
     return parser
 
 
@@ -205,6 +211,8 @@ def main(argv=None) -> int:
         say(PROG, 'error', f'no topic {brief(missing[0])} in {args.run} (it has '
                            f'{", ".join(brief(t) for t in list(run.channels)[:20])})')
         return EXIT_REFUSED
+    if args.foxglove is not None:
+        return run_tool(PROG, lambda: _play_live(args, run, topics))
     classes = {}
     for topic in topics:
         type_name = run.channels[topic].type_name
@@ -215,6 +223,35 @@ def main(argv=None) -> int:
                                f'an installed ROS message type')
             return EXIT_REFUSED
     return run_tool(PROG, lambda: _play(args, ros_args, run, topics, classes))
+
+
+def _play_live(args, run, topics) -> int:
+    """Serve the topics on a Foxglove WebSocket server (--rate, --loop, --max-gap apply)."""
+    merged = file_messages(run, topics)
+    times, shortened = compress_gaps([m[0] for m in merged], args.max_gap)
+    if shortened:
+        say(PROG, 'warning', f'{plural(shortened, "gap")} longer than {args.max_gap:g} s '
+                             f'between recorded messages shortened to it')
+    messages = [(t, m[2], m[3]) for t, m in zip(times, merged)]
+    view = live.LiveView(PROG, file_channels(run, topics), args.foxglove, args.rate)
+    interrupted = False
+    try:
+        view.wait()
+        while True:
+            view.send(messages)
+            if not args.loop or not messages:
+                break
+            view.pacer.restart()
+        deadline = time.monotonic() + args.hold
+        while time.monotonic() < deadline:
+            time.sleep(min(0.1, deadline - time.monotonic()))
+            interrupt.check()
+    except KeyboardInterrupt:
+        interrupted = True
+        say(PROG, 'info', 'ended by Ctrl-C')
+    finally:
+        view.close(linger=not interrupted)
+    return 0
 
 
 def _play(args, ros_args, run, topics, classes) -> int:

@@ -15,6 +15,7 @@ from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import new_run_path, RunWriter
+from shimmy_ros.core.live.stream import TeeWriter
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, load_parameters)
@@ -24,6 +25,7 @@ from shimmy_ros.core.run.replay import check_setting, offline_topics, run_metada
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.core.text import plural
+from shimmy_ros.tools import live
 from shimmy_ros.tools.common import (
     EXIT_DIVERGED, EXIT_REFUSED, number, numbers, Parser, run_tool, say)
 
@@ -35,6 +37,7 @@ EPILOG = """examples:
   shimmy_simulate --runway bump:0.03:1.0:20 --speed 10 --duration 5
   shimmy_simulate --speed 25 --damper-gain 10 --duration 5     # closed loop: gear + damper
   shimmy_simulate --speed 25 --damper-gain 10 --node-param sensors.imu.latency_s=0.005
+  shimmy_simulate --speed 20 --duration 30 --foxglove          # watch it live in Foxglove
 
 --damper-gain runs the lockstep closed loop of gear_sim and shimmy_damper in one process
 (the IMU and the actuator on, at the output rate): the file is the one the node pair writes
@@ -129,6 +132,11 @@ def build_parser():
                         metavar='NAME=VALUE', help='a gear_sim parameter of the run '
                         '(actuator.*, sensors.*; repeatable)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    live.add_option(parser)
+    parser.add_argument('--foxglove-rate', type=live.rate_option('--foxglove-rate'),
+                        default=1.0, metavar='FACTOR',
+                        help='--foxglove: simulated seconds per wall second (default 1: real '
+                             'time; the file is the same)')
     return parser
 
 
@@ -207,25 +215,43 @@ def _simulate(args) -> int:
     writer = RunWriter(path, meta, library, exclusive_suffix=args.output is None,
                        flush_clock='log')
     n = int(round(args.duration / session.period_s))
+    view = None
+    interrupted = False
     try:
+        if args.foxglove is not None:
+            writer = TeeWriter(writer)
         engine = RunEngine(session, node, 0, writer, topics, library)
-        bar = Progress.simulated(args.duration, 'simulating', not args.quiet)
-        if loop is None:
+        bar = Progress.simulated(args.duration, 'simulating',
+                                 not args.quiet and args.foxglove is None)
+        if loop is not None:
+            loop.write, loop.clock = engine.write, True
+        if args.foxglove is None and loop is None:
             published = engine.run(n, progress=bar)
         else:
-            loop.write, loop.clock = engine.write, True
-            published = 0
-            while published < n and not session.diverged:
-                published += loop.run(min(n - published, 1000))
-                bar.update(session.sim.time_s)
+            if args.foxglove is not None:
+                view = live.LiveView(PROG, list(writer.specs.values()), args.foxglove,
+                                     args.foxglove_rate)
+                view.wait()
+            published, interrupted = _run_blocks(engine, loop, n, bar, view, writer)
         bar.close(session.sim.time_s)
         if session.diverged:                     # the run ends there, as a batch node's does
             engine.write('events', engine.stamp_ns(), library.codec(msgs.STRING).encode(
                 msgs.event('diverged', sim_time_s=session.sim.time_s)))
+            if view is not None and not interrupted:
+                view.send(writer.take())
+    except KeyboardInterrupt:
+        if view is None:
+            raise
+        interrupted = True
     finally:
         writer.close()
+        if view is not None:
+            view.close(linger=not interrupted)
     vc = session.linear.open_loop_critical_velocity()
     status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
+    if interrupted:
+        status = f'ended by Ctrl-C at t = {session.sim.time_s:g} s'
+        published = int(round(session.sim.time_s / session.period_s))
     closed = ''
     if session.linear.closed:        # (the loop of the run settings: verdict.loop_from_settings)
         closed = (f'; with the damper (loop delay {session.linear.loop.delay_s * 1e3:g} ms) '
@@ -234,6 +260,36 @@ def _simulate(args) -> int:
           f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}'
           + closed)
     return EXIT_DIVERGED if session.diverged else 0
+
+
+def _run_blocks(engine, loop, n, bar, view, writer):
+    """Run n periods in blocks, each streamed to the live view; (published, ended by Ctrl-C).
+
+    A live view gets blocks of 1 s of simulated time (the file is the same as in one go).
+    """
+    session = engine.session
+    block = max(1, int(round(1.0 / session.period_s))) if view is not None else 1000
+    published = done = 0
+    try:
+        while done < n and not session.diverged:
+            m = min(n - done, block)
+            if loop is None:
+                published += engine.run(m)
+                ran = engine.ran
+            else:
+                ran = loop.run(m)
+                published += ran
+            done += ran
+            bar.update(session.sim.time_s)
+            if view is not None:
+                view.send(writer.take(), writer.specs.values())
+            if ran == 0:
+                break
+    except KeyboardInterrupt:
+        if view is None:
+            raise
+        return published, True
+    return published, False
 
 
 if __name__ == '__main__':

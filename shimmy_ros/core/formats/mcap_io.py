@@ -260,7 +260,8 @@ class RecordedChannel:
     ``sequences`` holds each message's sequence number: the writer numbers messages in the
     order they were written, across channels, so inputs with equal log times keep their
     order of arrival. ``count`` and ``last_log_ns`` cover every message of the channel, also
-    when :func:`read_run` was told not to keep its payloads.
+    when :func:`read_run` was told not to keep its payloads. ``schema_encoding`` and
+    ``schema_data`` are the channel's schema record (the live view advertises them).
     """
 
     topic: str
@@ -271,6 +272,8 @@ class RecordedChannel:
     count: int = 0
     last_log_ns: Optional[int] = None
     kept: bool = True
+    schema_encoding: str = ''
+    schema_data: bytes = b''
 
 
 @dataclasses.dataclass
@@ -349,7 +352,9 @@ class RunScan:
                 if record.channel_id not in self.channels:
                     schema = self.schemas.get(record.schema_id)
                     self.channels[record.channel_id] = RecordedChannel(
-                        record.topic, schema.name if schema else '', dict(record.metadata))
+                        record.topic, schema.name if schema else '', dict(record.metadata),
+                        schema_encoding=schema.encoding if schema else '',
+                        schema_data=schema.data if schema else b'')
             elif isinstance(record, Metadata):
                 if record.name == METADATA_NAME and METADATA_NAME in self.metadata:
                     continue                 # the first run record is the run's

@@ -78,6 +78,9 @@ NODE_PARAMS = [
     NodeParam('record_dir', 'shimmy_runs', 'directory for run files (created if missing)'),
     NodeParam('record_flush_interval_s', 1.0, 'close a chunk and sync the file at least this '
               'often, s: the most a crash can lose', limits=(0.05, 60.0)),
+    NodeParam('foxglove_port', 0, 'serve what the node publishes and records live on a '
+              'Foxglove WebSocket server on 127.0.0.1 at this port (0: off)',
+              limits=(0, 65535)),
     # the rig's interface (issue 10): an actuator on the strut axis, and sensors
     NodeParam('actuator.enabled', False, 'take moment commands about the strut axis on '
               'actuator/command (eq 8: M_a), publish actuator/applied'),
