@@ -11,13 +11,15 @@ of two runs.
 
 import argparse
 import csv
+import functools
 import json
 import math
 from pathlib import Path
 import sys
 
 from shimmy_ros.core.analysis import run_report
-from shimmy_ros.tools.common import EXIT_REFUSED, Parser, run_tool, say, warner
+from shimmy_ros.tools.common import (
+    EXIT_REFUSED, number, numbers, Parser, run_tool, say, warner)
 
 PROG = 'shimmy_report'
 
@@ -25,6 +27,7 @@ EPILOG = """examples:
   shimmy_report shimmy_runs/gear_sim_*.mcap
   shimmy_report run.mcap --json summary.json --plots plots/
   shimmy_report before.mcap after.mcap --compare
+  shimmy_report run.mcap --animation gear.gif --window 4:5      # the gear moving, 10x slower
 """
 FIELDS = ['run', 'samples', 'duration_s', 'speed_min_m_s', 'speed_max_m_s',
           'peak_shimmy_angle_rad', 'peak_lateral_force_n', 'growth_rate_per_s', 'frequency_hz',
@@ -44,7 +47,30 @@ def build_parser():
     parser.add_argument('--csv', type=Path, metavar='FILE', help='write the summary as CSV')
     parser.add_argument('--plots', type=Path, metavar='DIR', help='write PNG plots to DIR')
     parser.add_argument('--compare', action='store_true', help='compare the first two runs')
+    parser.add_argument('--animation', type=Path, metavar='OUT.gif|OUT.mp4',
+                        help='write a top-view and side-view animation of the gear (one run; '
+                             'MP4 needs ffmpeg)')
+    parser.add_argument('--window', type=_window, metavar='T0:T1',
+                        help='--animation: the time window, s from the first state (default: '
+                             'the last second)')
+    parser.add_argument('--fps', type=functools.partial(number, name='--fps', lo=1.0, hi=60.0),
+                        default=20.0, help='--animation: frames per second (default 20)')
+    parser.add_argument('--slow-motion', type=functools.partial(
+        number, name='--slow-motion', lo=0.01, hi=1000.0), default=10.0, metavar='X',
+        help='--animation: the animation lasts X times the window (default 10)')
+    parser.add_argument('--angle-scale', type=functools.partial(
+        number, name='--angle-scale', lo=1.0, hi=1e6), metavar='K',
+        help='--animation: draw psi and delta K times larger (default: the largest psi of '
+             'the window drawn as 15 deg)')
     return parser
+
+
+def _window(text):
+    t0, t1 = numbers(text, '--window', 2, 'T0:T1 (s)',
+                     [('T0', 0.0, 1e7, False), ('T1', 0.0, 1e7, False)])
+    if not t1 > t0:
+        raise argparse.ArgumentTypeError(f'--window must be T0:T1 with T1 > T0, got {text!r}')
+    return t0, t1
 
 
 def _fmt(value, unit='', scale=1.0, digits=3):
@@ -61,6 +87,11 @@ def main(argv=None) -> int:
 
 
 def _report(args) -> int:
+    if args.animation is not None:
+        if len(args.runs) != 1:
+            say(PROG, 'error', f'--animation takes one run, got {len(args.runs)}')
+            return EXIT_REFUSED
+        return _animate(args)
     if args.compare and len(args.runs) < 2:
         say(PROG, 'error', '--compare needs two runs')
         return EXIT_REFUSED
@@ -115,6 +146,21 @@ def _report(args) -> int:
         from shimmy_ros.core.analysis import plots
         for path in plots.write_run_plots(series, args.plots):
             print(f'wrote {path}', file=sys.stderr)
+    return 0
+
+
+def _animate(args) -> int:
+    from shimmy_ros.core.analysis import animation
+    animation.writer_for(args.animation, args.fps)         # refused before the run is read
+    s = run_report.load_series(args.runs[0], report=warner(PROG))
+    geometry = animation.GearGeometry.from_parameters(s.meta.get('gear_parameters') or {})
+    frames = animation.prepare(s.time_s, s.psi_rad, s.delta_rad, s.lateral_force_n,
+                               s.speed_m_s, args.window, args.fps, args.slow_motion,
+                               args.angle_scale)
+    animation.write_animation(frames, geometry, args.animation, args.fps, title=s.name)
+    print(f'wrote {args.animation}: {len(frames)} frames at {args.fps:g} fps of t = '
+          f'{frames.time_s[0]:g} to {frames.time_s[-1]:g} s ({args.slow_motion:g}x slow '
+          f'motion; angles drawn x{frames.angle_scale:.3g})')
     return 0
 
 
