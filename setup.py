@@ -52,7 +52,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml', 'README.md', 'rosdep.yaml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.csv')
-         + glob('config/*.xml')),
+         + glob('config/*.xml') + glob('config/*.json') + glob('config/*.rviz')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
