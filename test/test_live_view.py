@@ -25,7 +25,7 @@ from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import Recorder
 from shimmy_ros.core.live.server import latched_of, LiveChannel, LiveServer
-from shimmy_ros.core.live.stream import Pacer, TappedRecorder
+from shimmy_ros.core.live.stream import node_tap, Pacer, recorder_channels, TappedRecorder
 
 SIMULATE = [sys.executable, '-m', 'shimmy_ros.tools.simulate_cli', '--quiet']
 PLAY = [sys.executable, '-m', 'shimmy_ros.ros.play']
@@ -218,3 +218,20 @@ def test_the_node_serves_what_it_publishes_and_records(tmp_path):
     assert len(got) >= 30
     assert set(got) <= set(recorded[topic])               # the very bytes, at their stamps
     assert got == sorted(got)
+
+
+def test_a_topic_registered_later_is_advertised_at_its_first_message():
+    library = MessageLibrary()
+    recorder = TappedRecorder({'/clock': (msgs.CLOCK, msgs.STREAM)}, library)
+    server = LiveServer(recorder_channels(recorder.topics, library), port=0)
+    try:
+        recorder.tap = node_tap(server, recorder, library)
+        recorder.topics['/late'] = (msgs.STRING, msgs.Qos('reliable', 'transient_local', 1))
+        recorder.write('/late', 3, b'\x00\x01\x00\x00late')
+        recorder.write('/unknown', 4, b'\x00\x01\x00\x00nobody')   # not registered: dropped
+        session = collect(server.url, until=lambda s: '/late' in s.messages, idle_s=10)
+    finally:
+        server.close()
+    assert set(session.channels) == {'/clock', '/late'}
+    assert session.channels['/late']['schemaName'] == msgs.STRING
+    assert session.messages == {'/late': [(3, b'\x00\x01\x00\x00late')]}   # latched

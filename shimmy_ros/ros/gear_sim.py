@@ -190,7 +190,7 @@ class GearSimNode(Drive, Node):
             for input_port in self.ports:      # no thread left taking from a dying node
                 input_port.close()
             raise StartupError(f'foxglove_port = {port}: {exc}') from None
-        self.recorder.tap = node_tap(self.live)
+        self.recorder.tap = node_tap(self.live, self.recorder, library)
         self.log.info(f'serving Foxglove WebSocket on {self.live.url} (docs/live_view.md)')
 
     def _start_clock(self) -> None:

@@ -171,9 +171,16 @@ class TappedRecorder(Recorder):
             self._replaying = False
 
 
-def node_tap(server: LiveServer) -> Callable[[str, Optional[int], bytes], None]:
-    """A :class:`TappedRecorder` tap publishing on ``server`` (an unknown time: 0)."""
+def node_tap(server: LiveServer, recorder: Recorder,
+             library: MessageLibrary) -> Callable[[str, Optional[int], bytes], None]:
+    """A :class:`TappedRecorder` tap publishing on ``server`` (an unknown time: 0).
+
+    A topic registered with the recorder after the server started is advertised at its
+    first message.
+    """
     def tap(topic: str, log_time_ns: Optional[int], data: bytes) -> None:
+        if topic not in server.channels and topic in recorder.topics:
+            server.add(*recorder_channels({topic: recorder.topics[topic]}, library))
         log = 0 if log_time_ns is None else log_time_ns
         server.publish(topic, log, data)
         server.broadcast_time(log)
