@@ -33,11 +33,11 @@ PROG = 'shimmy_simulate'
 EPILOG = """examples:
   shimmy_simulate --speed 20 --duration 10 -o run.mcap        # the paper's case above onset
   shimmy_simulate --ramp 0:1:30 --duration 35                 # take-off roll through onset
+  shimmy_simulate --ramp 0:1:30 --duration 35 --foxglove      # watch it live in Foxglove
   shimmy_simulate --runway iso8608:C:7 --speed 15 --set aircraft_mass_kg=1300
   shimmy_simulate --runway bump:0.03:1.0:20 --speed 10 --duration 5
   shimmy_simulate --speed 25 --damper-gain 10 --duration 5     # closed loop: gear + damper
   shimmy_simulate --speed 25 --damper-gain 10 --node-param sensors.imu.latency_s=0.005
-  shimmy_simulate --speed 20 --duration 30 --foxglove          # watch it live in Foxglove
 
 --damper-gain runs the lockstep closed loop of gear_sim and shimmy_damper in one process
 (the IMU and the actuator on, at the output rate): the file is the one the node pair writes
@@ -128,15 +128,15 @@ def build_parser():
         _option, option='--damper-limit', lo=1e-6, hi=MAX_TORQUE_LIMIT_NM), default=50.0,
         metavar='N_M',
         help="the damper's torque limit, N m (default 50)")
-    parser.add_argument('--node-param', dest='node_params', action='append', default=[],
-                        metavar='NAME=VALUE', help='a gear_sim parameter of the run '
-                        '(actuator.*, sensors.*; repeatable)')
-    parser.add_argument('--quiet', action='store_true', help='no progress bar')
     live.add_option(parser)
     parser.add_argument('--foxglove-rate', type=live.rate_option('--foxglove-rate'),
                         default=1.0, metavar='FACTOR',
                         help='--foxglove: simulated seconds per wall second (default 1: real '
                              'time; the file is the same)')
+    parser.add_argument('--node-param', dest='node_params', action='append', default=[],
+                        metavar='NAME=VALUE', help='a gear_sim parameter of the run '
+                        '(actuator.*, sensors.*; repeatable)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
     return parser
 
 
@@ -215,43 +215,33 @@ def _simulate(args) -> int:
     writer = RunWriter(path, meta, library, exclusive_suffix=args.output is None,
                        flush_clock='log')
     n = int(round(args.duration / session.period_s))
-    view = None
-    interrupted = False
+    if args.foxglove is not None:
+        return _simulate_live(args, session, node, writer, topics, library, loop, n)
     try:
-        if args.foxglove is not None:
-            writer = TeeWriter(writer)
         engine = RunEngine(session, node, 0, writer, topics, library)
-        bar = Progress.simulated(args.duration, 'simulating',
-                                 not args.quiet and args.foxglove is None)
-        if loop is not None:
-            loop.write, loop.clock = engine.write, True
-        if args.foxglove is None and loop is None:
+        bar = Progress.simulated(args.duration, 'simulating', not args.quiet)
+        if loop is None:
             published = engine.run(n, progress=bar)
         else:
-            if args.foxglove is not None:
-                view = live.LiveView(PROG, list(writer.specs.values()), args.foxglove,
-                                     args.foxglove_rate)
-                view.wait()
-            published, interrupted = _run_blocks(engine, loop, n, bar, view, writer)
+            loop.write, loop.clock = engine.write, True
+            published = 0
+            while published < n and not session.diverged:
+                published += loop.run(min(n - published, 1000))
+                bar.update(session.sim.time_s)
         bar.close(session.sim.time_s)
         if session.diverged:                     # the run ends there, as a batch node's does
             engine.write('events', engine.stamp_ns(), library.codec(msgs.STRING).encode(
                 msgs.event('diverged', sim_time_s=session.sim.time_s)))
-            if view is not None and not interrupted:
-                view.send(writer.take())
-    except KeyboardInterrupt:
-        if view is None:
-            raise
-        interrupted = True
     finally:
         writer.close()
-        if view is not None:
-            view.close(linger=not interrupted)
+    return _done(args, session, writer, published)
+
+
+def _done(args, session, writer, published, status=None) -> int:
+    """Print what was written; the exit status."""
     vc = session.linear.open_loop_critical_velocity()
-    status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
-    if interrupted:
-        status = f'ended by Ctrl-C at t = {session.sim.time_s:g} s'
-        published = int(round(session.sim.time_s / session.period_s))
+    if status is None:
+        status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
     closed = ''
     if session.linear.closed:        # (the loop of the run settings: verdict.loop_from_settings)
         closed = (f'; with the damper (loop delay {session.linear.loop.delay_s * 1e3:g} ms) '
@@ -262,15 +252,24 @@ def _simulate(args) -> int:
     return EXIT_DIVERGED if session.diverged else 0
 
 
-def _run_blocks(engine, loop, n, bar, view, writer):
-    """Run n periods in blocks, each streamed to the live view; (published, ended by Ctrl-C).
+def _simulate_live(args, session, node, writer, topics, library, loop, n) -> int:
+    """--foxglove: run in blocks of 1 s of simulated time, each streamed as it is written.
 
-    A live view gets blocks of 1 s of simulated time (the file is the same as in one go).
+    The file is the one written in one go (tested); Ctrl-C ends the run there with status 0,
+    the file finalised.
     """
-    session = engine.session
-    block = max(1, int(round(1.0 / session.period_s))) if view is not None else 1000
-    published = done = 0
+    tee = TeeWriter(writer)
+    view = None
+    interrupted = False
+    published = 0
     try:
+        engine = RunEngine(session, node, 0, tee, topics, library)
+        if loop is not None:
+            loop.write, loop.clock = engine.write, True
+        view = live.LiveView(PROG, list(tee.specs.values()), args.foxglove, args.foxglove_rate)
+        view.wait()
+        block = max(1, int(round(1.0 / session.period_s)))
+        done = 0
         while done < n and not session.diverged:
             m = min(n - done, block)
             if loop is None:
@@ -280,16 +279,24 @@ def _run_blocks(engine, loop, n, bar, view, writer):
                 ran = loop.run(m)
                 published += ran
             done += ran
-            bar.update(session.sim.time_s)
-            if view is not None:
-                view.send(writer.take(), writer.specs.values())
+            view.send(tee.take(), tee.specs.values())
             if ran == 0:
                 break
+        if session.diverged:                     # the run ends there, as a batch node's does
+            engine.write('events', engine.stamp_ns(), library.codec(msgs.STRING).encode(
+                msgs.event('diverged', sim_time_s=session.sim.time_s)))
+            view.send(tee.take())
     except KeyboardInterrupt:
-        if view is None:
-            raise
-        return published, True
-    return published, False
+        interrupted = True
+    finally:
+        writer.close()
+        if view is not None:
+            view.close(linger=not interrupted)
+    if interrupted:
+        published = int(round(session.sim.time_s / session.period_s))
+        return _done(args, session, writer, published,
+                     f'ended by Ctrl-C at t = {session.sim.time_s:g} s')
+    return _done(args, session, writer, published)
 
 
 if __name__ == '__main__':
