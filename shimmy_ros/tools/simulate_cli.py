@@ -15,6 +15,7 @@ from shimmy_ros.core.errors import ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import new_run_path, RunWriter
+from shimmy_ros.core.live.stream import TeeWriter
 from shimmy_ros.core.physics import runway
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, load_parameters)
@@ -25,6 +26,7 @@ from shimmy_ros.core.run.scenario import load_scenario
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.core.text import plural
+from shimmy_ros.tools import live
 from shimmy_ros.tools.common import (
     EXIT_DIVERGED, EXIT_REFUSED, number, numbers, Parser, run_tool, say)
 
@@ -32,6 +34,7 @@ PROG = 'shimmy_simulate'
 EPILOG = """examples:
   shimmy_simulate --speed 20 --duration 10 -o run.mcap        # the paper's case above onset
   shimmy_simulate --ramp 0:1:30 --duration 35                 # take-off roll through onset
+  shimmy_simulate --ramp 0:1:30 --duration 35 --foxglove      # watch it live in Foxglove
   shimmy_simulate --runway iso8608:C:7 --speed 15 --set aircraft_mass_kg=1300
   shimmy_simulate --runway bump:0.03:1.0:20 --speed 10 --duration 5
   shimmy_simulate --speed 25 --damper-gain 10 --duration 5     # closed loop: gear + damper
@@ -127,6 +130,11 @@ def build_parser():
         _option, option='--damper-limit', lo=1e-6, hi=MAX_TORQUE_LIMIT_NM), default=50.0,
         metavar='N_M',
         help="the damper's torque limit, N m (default 50)")
+    live.add_option(parser)
+    parser.add_argument('--foxglove-rate', type=live.rate_option('--foxglove-rate'),
+                        default=1.0, metavar='FACTOR',
+                        help='--foxglove: simulated seconds per wall second (default 1: real '
+                             'time; the file is the same)')
     parser.add_argument('--node-param', dest='node_params', action='append', default=[],
                         metavar='NAME=VALUE', help='a gear_sim parameter of the run '
                         '(actuator.*, sensors.*; repeatable)')
@@ -217,6 +225,8 @@ def _simulate(args) -> int:
     writer = RunWriter(path, meta, library, exclusive_suffix=args.output is None,
                        flush_clock='log')
     n = int(round(args.duration / session.period_s))
+    if args.foxglove is not None:
+        return _simulate_live(args, session, node, writer, topics, library, loop, n)
     try:
         engine = RunEngine(session, node, 0, writer, topics, library)
         bar = Progress.simulated(args.duration, 'simulating', not args.quiet)
@@ -235,8 +245,14 @@ def _simulate(args) -> int:
                 msgs.event('diverged', sim_time_s=session.sim.time_s)))
     finally:
         writer.close()
+    return _done(args, session, writer, published)
+
+
+def _done(args, session, writer, published, status=None) -> int:
+    """Print what was written; the exit status."""
     vc = session.linear.open_loop_critical_velocity()
-    status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
+    if status is None:
+        status = 'diverged at t = %.3f s' % session.diverged_at_s if session.diverged else 'ok'
     closed = ''
     if session.linear.closed:        # (the loop of the run settings: verdict.loop_from_settings)
         closed = (f'; with the damper (loop delay {session.linear.loop.delay_s * 1e3:g} ms) '
@@ -245,6 +261,53 @@ def _simulate(args) -> int:
           f'{session.sim.time_s:g} s simulated, {status}; critical velocity {vc.describe()}'
           + closed)
     return EXIT_DIVERGED if session.diverged else 0
+
+
+def _simulate_live(args, session, node, writer, topics, library, loop, n) -> int:
+    """--foxglove: run in blocks of 1 s of simulated time, each streamed as it is written.
+
+    The file is the one written in one go (tested); Ctrl-C ends the run there with status 0,
+    the file finalised.
+    """
+    tee = TeeWriter(writer)
+    view = None
+    interrupted = False
+    published = 0
+    try:
+        engine = RunEngine(session, node, 0, tee, topics, library)
+        if loop is not None:
+            loop.write, loop.clock = engine.write, True
+        view = live.LiveView(PROG, list(tee.specs.values()), args.foxglove, args.foxglove_rate)
+        view.wait()
+        block = max(1, int(round(1.0 / session.period_s)))
+        done = 0
+        while done < n and not session.diverged:
+            m = min(n - done, block)
+            if loop is None:
+                published += engine.run(m)
+                ran = engine.ran
+            else:
+                ran = loop.run(m)
+                published += ran
+            done += ran
+            view.send(tee.take(), tee.specs.values())
+            if ran == 0:
+                break
+        if session.diverged:                     # the run ends there, as a batch node's does
+            engine.write('events', engine.stamp_ns(), library.codec(msgs.STRING).encode(
+                msgs.event('diverged', sim_time_s=session.sim.time_s)))
+            view.send(tee.take())
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        writer.close()
+        if view is not None:
+            view.close(linger=not interrupted)
+    if interrupted:
+        published = int(round(session.sim.time_s / session.period_s))
+        return _done(args, session, writer, published,
+                     f'ended by Ctrl-C at t = {session.sim.time_s:g} s')
+    return _done(args, session, writer, published)
 
 
 if __name__ == '__main__':
