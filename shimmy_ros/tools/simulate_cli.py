@@ -277,6 +277,7 @@ def _simulate_live(args, session, node, writer, topics, library, loop, n) -> int
         engine = RunEngine(session, node, 0, tee, topics, library)
         if loop is not None:
             loop.write, loop.clock = engine.write, True
+            loop.fault_sink = engine.write_fault_events
         view = live.LiveView(PROG, list(tee.specs.values()), args.foxglove, args.foxglove_rate)
         view.wait()
         block = max(1, int(round(1.0 / session.period_s)))
