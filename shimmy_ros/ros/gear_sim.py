@@ -24,22 +24,21 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
 
 from shimmy_ros import __version__
-from shimmy_ros.core import precompile
+from shimmy_ros.core import plants, precompile
 from shimmy_ros.core.errors import brief, capped, InputError, ShimmyError
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import profile_from_cdr, speed_from_cdr
 from shimmy_ros.core.formats.mcap_io import Recorder
 from shimmy_ros.core.physics import runway
-from shimmy_ros.core.physics.parameters import (
-    default_parameter_file, from_mapping, load_parameters)
+from shimmy_ros.core.physics.parameters import default_parameter_file
 from shimmy_ros.core.run import rig
 from shimmy_ros.core.run.inputs import RejectionLog
 from shimmy_ros.core.run.monitor import run_status, RunReport, STATUS_SUFFIX
 from shimmy_ros.core.run.pacing import Pacer, TimingStats
 from shimmy_ros.core.run.replay import run_metadata
 from shimmy_ros.core.run.session import (
-    changed_settings, GearSession, LOOP_SETTINGS, SpeedSchedule, VELOCITY_SETTINGS)
+    GearSession, LOOP_SETTINGS, SpeedSchedule, VELOCITY_SETTINGS)
 from shimmy_ros.core.text import MODE_NAMES, runway_phrase
 from shimmy_ros.ros import node_params
 from shimmy_ros.ros.analysis import BackgroundAnalysis
@@ -107,11 +106,11 @@ class GearSimNode(Drive, Node):
         self.p = node_params.declare_node_params(self)
         gear_file = Path(self.p['gear_file']) if self.p['gear_file'] else default_parameter_file()
         self.gear_file = gear_file
-        try:
-            gear_defaults = load_parameters(gear_file).to_dict()
+        try:          # the file's ``model:`` key names the plant (default dsj2023)
+            self.plant, gear_defaults = plants.load_file(gear_file)
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
-        gear_values = node_params.declare_gear_params(self, gear_defaults)
+        gear_values = node_params.declare_gear_params(self, gear_defaults, self.plant)
         node_params.warn_ignored_overrides(self, 'gear_sim')
         return gear_values
 
@@ -158,7 +157,8 @@ class GearSimNode(Drive, Node):
                     for key, pub in publishers.items()}
         self.recorder = Recorder(recorded, library, on_error=lambda m: self.log.error(
             f'recording stopped, the simulation goes on: {m}'))
-        self.outputs = PeriodOutputs(publishers, self.recorder)
+        self.outputs = PeriodOutputs(publishers, self.recorder, self.session.joint_names,
+                                     self.session.message_slices)
         self.reports = Reports(publishers, self.recorder, library)
         self.rig_link = None
         if self.session.actuator is not None:
@@ -196,7 +196,7 @@ class GearSimNode(Drive, Node):
 
     def _make_session(self, gear_values: Dict) -> GearSession:
         try:
-            params = from_mapping(gear_values, source='gear.* parameters')
+            params = self.plant.gear(gear_values)
             rate = self.p['publish_rate_hz']
             dt = self.p['model_step_s']
             steps = round(1.0 / (rate * dt))
@@ -204,8 +204,9 @@ class GearSimNode(Drive, Node):
                 raise StartupError(f'publish period 1/{rate:g} Hz is not a whole number of '
                                    f'model steps of {dt:g} s')
             profile = runway.from_settings(self.p)
-            session = GearSession(params, SpeedSchedule.from_settings(self.p), profile, dt,
-                                  steps, self.p['initial_disturbance_rad'])
+            session = self.plant.new_session(params, SpeedSchedule.from_settings(self.p),
+                                             profile, dt, steps,
+                                             self.p['initial_disturbance_rad'])
             session.configure_rig(self.p)
         except ShimmyError as exc:
             raise StartupError(str(exc)) from None
@@ -237,7 +238,7 @@ class GearSimNode(Drive, Node):
         rec = self.recorder.status if self.recorder.active else 'recording off'
         critical = 'computed aside, logged when ready'
         self.log.info(
-            f'shimmy_ros {__version__}: 5-DOF nose gear {self.gear_file.name} on '
+            f'shimmy_ros {__version__}: {self.plant.label} {self.gear_file.name} on '
             f'{runway_phrase(s.sim.profile.source)}, {s.schedule.describe()} until a velocity '
             f'message arrives; {MODE_NAMES[self.mode]} at {1.0 / s.period_s:g} Hz '
             f'({s.steps_per_period} x {s.sim.dt_s * 1e3:g} ms RK4 steps); critical velocity '
@@ -286,7 +287,7 @@ class GearSimNode(Drive, Node):
                 'it'))
         else:
             result = (node_params.undeclared_refusal(self, 'gear_sim', parameter_list)
-                      or node_params.gear_value_refusal(parameter_list))
+                      or node_params.gear_value_refusal(parameter_list, self.plant))
         if result is None:
             try:
                 result = super().set_parameters_atomically(parameter_list)
@@ -316,7 +317,7 @@ class GearSimNode(Drive, Node):
 
     def _validate_parameters(self, parameters) -> SetParametersResult:
         try:
-            changed_settings(self.session.params, self.p, {p.name: p.value for p in parameters})
+            self.session.changed_settings(self.p, {p.name: p.value for p in parameters})
         except ShimmyError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)

@@ -21,8 +21,8 @@ from rclpy.exceptions import (
     InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
 from rclpy.parameter import Parameter
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.errors import ShimmyError
-from shimmy_ros.core.physics.parameters import check_value, field_info, field_names
 from shimmy_ros.core.run.settings import NODE_PARAMS
 
 #: Names rclpy itself declares, and the prefix of its QoS override parameters.
@@ -129,44 +129,45 @@ def declare_node_params(node, table=NODE_PARAMS) -> Dict[str, Any]:
     return values
 
 
-def declare_gear_params(node, defaults: Dict[str, Any]) -> Dict[str, Any]:
-    """Declare ``gear.<name>`` for every gear parameter; return their values."""
+def declare_gear_params(node, defaults: Dict[str, Any], plant=None) -> Dict[str, Any]:
+    """Declare ``gear.<name>`` for every parameter of the plant; return their values.
+
+    ``plant``: the run's plant (:mod:`shimmy_ros.core.plants`; None: the default one).
+    """
+    plant = plant or plants.get(plants.DEFAULT_PLANT)
     values = {}
-    for name in field_names():
-        info = field_info(name)
-        must = (f'one of: {", ".join(info["choices"])}' if info['choices']
-                else info['constraint'])
-        d = ParameterDescriptor(
-            name=f'gear.{name}', read_only=False,
-            description=f'{info["description"]} [{info["unit"]}], symbol {info["symbol"]}, '
-                        f'eq {info["equations"]}; must be {must}')
-        if info['accepted'] is not None:       # the range the model is analysed over
-            lo, hi = info['accepted']
+    for name in plant.parameters():
+        text, accepted = plant.describe_parameter(name)
+        d = ParameterDescriptor(name=f'gear.{name}', read_only=False, description=text)
+        if accepted is not None:       # the range the model is analysed over
+            lo, hi = accepted
             d.floating_point_range = [FloatingPointRange(from_value=float(lo),
                                                          to_value=float(hi), step=0.0)]
         override = node._parameter_overrides.get(f'gear.{name}')
         if override is not None and isinstance(override.value, (int, float)):
             try:            # the gear's own line (what is physical) before rclpy's range line
-                check_value(name, override.value)
+                plant.check_value(name, override.value)
             except ShimmyError as exc:
                 raise StartupError(f'parameter gear.{name}: {exc}') from None
         values[name] = _declare(node, f'gear.{name}', defaults[name], d)
     return values
 
 
-def gear_value_refusal(parameter_list) -> Optional[SetParametersResult]:
+def gear_value_refusal(parameter_list, plant=None) -> Optional[SetParametersResult]:
     """A refusal of the first numeric ``gear.*`` value the gear does not accept, else None.
 
     Checked before rclpy's descriptor checks, so that the line says what is physical (the
     constraint and the range the model is analysed over), not only the range.
     """
+    plant = plant or plants.get(plants.DEFAULT_PLANT)
+    known = plant.parameters()
     for parameter in parameter_list:
         name = parameter.name[len('gear.'):] if parameter.name.startswith('gear.') else None
-        if name not in field_names() or isinstance(parameter.value, bool) or \
+        if name not in known or isinstance(parameter.value, bool) or \
                 not isinstance(parameter.value, (int, float)):
             continue
         try:
-            check_value(name, parameter.value)
+            plant.check_value(name, parameter.value)
         except ShimmyError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
     return None

@@ -39,7 +39,10 @@ def create_publishers(node, publish_clock: bool,
 class PeriodOutputs:
     """Publishes and records one period's messages (see the module docstring)."""
 
-    def __init__(self, publishers: Dict[str, object], recorder: Recorder):
+    def __init__(self, publishers: Dict[str, object], recorder: Recorder,
+                 joint_names: Sequence[str] = msgs.JOINT_NAMES,
+                 slices: Tuple[slice, ...] = (_POSITION, _VELOCITY, _FORCE, _TORQUE)):
+        """``joint_names``, ``slices``: the session's gear_states joints and value layout."""
         self._states_pub = publishers['gear_states']
         self._wrench_pub = publishers['tire_wrench']
         # the rclpy publishers' raw publish, without the per-call type dispatch of publish()
@@ -48,7 +51,8 @@ class PeriodOutputs:
         self._clock_pub = publishers.get('clock')
         self.names = {key: pub.topic_name for key, pub in publishers.items()}
         self._recorder = recorder
-        self._js = fixed_layout.JointStateEncoder()
+        self._js = fixed_layout.JointStateEncoder(names=tuple(joint_names))
+        self._slices = slices
         self._ws = fixed_layout.WrenchEncoder()
         self._clk = fixed_layout.ClockEncoder()
         self._clock_name = self.names.get('clock')
@@ -70,8 +74,9 @@ class PeriodOutputs:
         rig's messages of the period (``rig``: (topic key, bytes), encoded by the core).
         """
         v = values.tolist()
-        states = bytes(self._js.encode_into(stamp_ns, v[_POSITION], v[_VELOCITY]))
-        wrench = bytes(self._ws.encode_into(stamp_ns, v[_FORCE], v[_TORQUE]))
+        position, velocity, force, torque = self._slices
+        states = bytes(self._js.encode_into(stamp_ns, v[position], v[velocity]))
+        wrench = bytes(self._ws.encode_into(stamp_ns, v[force], v[torque]))
         self._states.publish_raw(states)
         self._wrench.publish_raw(wrench)
         topics = self._period_topics

@@ -9,6 +9,7 @@ import functools
 from pathlib import Path
 import sys
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.control.damper import (
     MAX_GAIN_NM_S_PER_RAD, MAX_TORQUE_LIMIT_NM, YawRateDamper)
 from shimmy_ros.core.errors import ShimmyError
@@ -16,12 +17,11 @@ from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import new_run_path, RunWriter
 from shimmy_ros.core.physics import runway
-from shimmy_ros.core.physics.parameters import (
-    apply_overrides, default_parameter_file, load_parameters)
+from shimmy_ros.core.physics.parameters import default_parameter_file
 from shimmy_ros.core.progress import Progress
 from shimmy_ros.core.run.closed_loop import LockstepLoop
 from shimmy_ros.core.run.replay import check_setting, offline_topics, run_metadata, RunEngine
-from shimmy_ros.core.run.session import GearSession, SpeedSchedule
+from shimmy_ros.core.run.session import SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.core.text import plural
 from shimmy_ros.tools.common import (
@@ -95,7 +95,8 @@ def build_parser():
     """The command-line interface."""
     parser = Parser(prog=PROG, description=__doc__.split('\n\n')[0], epilog=EPILOG,
                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--params', type=Path, help='gear parameter YAML (default: shipped set)')
+    parser.add_argument('--params', type=Path, help='gear parameter YAML (default: shipped set; '
+                        'its model: key names the plant)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME=VALUE', help='override a gear parameter (repeatable)')
     speed = parser.add_mutually_exclusive_group()
@@ -188,9 +189,9 @@ def _simulate(args) -> int:
         check_setting(name, value, PROG, ShimmyError)
     gear_file = args.params or default_parameter_file()
     node['gear_file'] = str(gear_file)
-    params = apply_overrides(load_parameters(gear_file), args.overrides)
-    session = GearSession(params, SpeedSchedule.from_settings(node), runway.from_settings(node),
-                          args.step, steps, args.disturbance)
+    plant, params = plants.load_gear(gear_file, args.overrides)    # (its model: key)
+    session = plant.new_session(params, SpeedSchedule.from_settings(node),
+                                runway.from_settings(node), args.step, steps, args.disturbance)
     session.configure_rig(node)
     loop = None
     if args.damper_gain is not None:

@@ -19,6 +19,7 @@ import warnings
 
 import numpy as np
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.analysis import oscillation
 from shimmy_ros.core.analysis import verdict as verdicts
 from shimmy_ros.core.errors import RunFileError, ShimmyError
@@ -26,7 +27,6 @@ from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import decode_run_metadata, RunScan, TruncatedRunWarning
-from shimmy_ros.core.physics.parameters import from_mapping
 from shimmy_ros.core.run.settings import defaults
 
 #: A final stretch counts as constant speed while the speed stays within this fraction.
@@ -131,7 +131,10 @@ def _joint_states(channel: _Channel, batch, select: np.ndarray, codec) -> None:
             m = codec.decode(batch.payload(int(select[k])))
             names = m['name']
             stamps[k] = msgs.stamp_to_ns(m['header']['stamp'])
-            values[k] = (m['position'][names.index('psi')], m['position'][names.index('delta')],
+            # a plant without lateral bending has none (delta = 0); without a wheel joint
+            # the message does not carry the speed the report needs: refused, named
+            values[k] = (m['position'][names.index('psi')],
+                         m['position'][names.index('delta')] if 'delta' in names else 0.0,
                          m['velocity'][names.index('wheel')])
         except (ShimmyError, ValueError, IndexError) as exc:
             channel.error = channel.error or f'a {msgs.JOINT_STATE} message is not a gear ' \
@@ -515,8 +518,8 @@ def linear_analysis(meta: Dict[str, Any]) -> Optional[verdicts.LinearAnalysis]:
     node = meta.get('node_parameters')
     if not isinstance(gear, dict):
         return None
-    try:
-        params = from_mapping(gear, source="the run's gear_parameters")
+    try:          # (a plant other than the default is named by its 'model' key)
+        plant, params = plants.from_recorded(gear, "the run's gear_parameters")
     except (ShimmyError, TypeError, ValueError):
         return None
     settings = defaults()
@@ -526,7 +529,7 @@ def linear_analysis(meta: Dict[str, Any]) -> Optional[verdicts.LinearAnalysis]:
     if isinstance(damper, dict) and not settings.get('actuator.controller_gain_nm_s_per_rad'):
         settings['actuator.controller_gain_nm_s_per_rad'] = damper.get('gain_nm_s_per_rad', 0.0)
     try:
-        return verdicts.LinearAnalysis(params, verdicts.loop_from_settings(settings))
+        return plant.linear_analysis(params, settings)
     except (ShimmyError, KeyError, TypeError, ValueError, ZeroDivisionError):
         return None
 

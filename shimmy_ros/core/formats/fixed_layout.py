@@ -396,12 +396,13 @@ class FieldsEncoder(_SingleEncoder):
 class JointStateEncoder(_SingleEncoder):
     """One ``gear_states`` JointState at a time (see :func:`joint_state_layout`)."""
 
-    def __init__(self, frame_id: str = msgs.GEAR_FRAME):
-        layout = joint_state_layout(frame_id)
+    def __init__(self, frame_id: str = msgs.GEAR_FRAME,
+                 names: Tuple[str, ...] = msgs.JOINT_NAMES):
+        layout = joint_state_layout(frame_id, tuple(names))
         super().__init__(layout)
         self._position = layout.fields['position'][0]
         self._velocity = layout.fields['velocity'][0]
-        self._numbers = struct.Struct(f'<{len(msgs.JOINT_NAMES)}d')
+        self._numbers = struct.Struct(f'<{len(names)}d')
 
     def encode_into(self, time_ns: int, position: Sequence[float],
                     velocity: Sequence[float]) -> bytearray:

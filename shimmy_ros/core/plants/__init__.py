@@ -9,13 +9,14 @@ from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
 from shimmy_ros.core.errors import brief, capped, ParameterError
-from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import Parameter, Plant, PlantGear, Quantity
 from shimmy_ros.core.plants.dsj2023 import Dsj2023
 from shimmy_ros.core.plants.somieski1997 import Somieski1997
 from shimmy_ros.core.plants.thota2009 import Thota2009
 from shimmy_ros.core.plants.towed_wheel import TowedWheel
 
-__all__ = ['DEFAULT_PLANT', 'get', 'load_file', 'names', 'Parameter', 'Plant', 'Quantity']
+__all__ = ['DEFAULT_PLANT', 'from_recorded', 'get', 'load_file', 'load_gear', 'names',
+           'Parameter', 'Plant', 'plant_of', 'Quantity']
 
 #: The plant of a gear file without a ``model:`` key.
 DEFAULT_PLANT = 'dsj2023'
@@ -64,3 +65,28 @@ def load_file(path: Optional[Path], model: Optional[str] = None) -> Tuple[Plant,
         raise ParameterError(f'{path}: the file is for model {brief(named)}, not {model!r}')
     plant = get(named or model or DEFAULT_PLANT)
     return plant, plant.read_values(Path(path), data)
+
+
+def load_gear(path: Optional[Path], overrides=(), model: Optional[str] = None):
+    """(plant, gear) of a gear file with command-line overrides: what a run takes.
+
+    The gear is the plant's own (:meth:`Plant.gear`): the default plant's
+    :class:`~shimmy_ros.core.physics.parameters.GearParameters`, or a
+    :class:`~shimmy_ros.core.plants.base.PlantGear`.
+    """
+    plant, values = load_file(path, model)
+    return plant, plant.override(plant.gear(values), overrides)
+
+
+def from_recorded(values: Any, where: str):
+    """(plant, gear) of a run file's ``gear_parameters`` (``model`` key: the plant)."""
+    if not isinstance(values, dict):
+        raise ParameterError(f'{where}: gear_parameters must be a mapping')
+    values = dict(values)
+    plant = get(values.pop(MODEL_KEY, DEFAULT_PLANT))
+    return plant, plant.from_recorded(values, where)
+
+
+def plant_of(gear: Any) -> Plant:
+    """The plant of a gear (a PlantGear names it; GearParameters are the default plant's)."""
+    return gear.plant if isinstance(gear, PlantGear) else get(DEFAULT_PLANT)

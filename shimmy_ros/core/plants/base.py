@@ -10,7 +10,16 @@ A plant is one module with one :class:`Plant` subclass. It declares
 * its right-hand side ``rhs(x, v, c)`` and Jacobian ``jacobian(x, v, c)`` on a packed
   coefficient vector ``c`` (:meth:`Plant.pack`), analytic or by central differences;
 * the joint names it drives (one per angle state) and the mode families used to label
-  unstable regions (:meth:`Plant.mode_weights`).
+  unstable regions (:meth:`Plant.mode_weights`);
+* what it puts in the node's messages (:attr:`Plant.gear_states` and :meth:`Plant.wrench`):
+  the ``gear_states`` joints it has (those it lacks are left out, never faked) and the
+  ``tire_wrench`` components, so that the node, offline runs and replays are written once
+  (:mod:`shimmy_ros.core.run.plant_session`).
+
+A plant written in this module's style declares its parameters in :attr:`Plant.table`
+(declaration order is the packing order) and its compiled right-hand side (and wrench) as
+:attr:`Plant.compiled_rhs` (:attr:`Plant.compiled_wrench`); :func:`central_differences`
+is the one compiled central-difference Jacobian they share.
 
 Nothing outside :mod:`shimmy_ros.core.plants` asks which plant it has: analyses take a plant
 and call these methods.
@@ -23,6 +32,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 import numpy as np
 
 from shimmy_ros.core.errors import brief, ParameterError
+from shimmy_ros.core.physics.compiled import njit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +78,40 @@ class Parameter:
         return value
 
 
+@dataclasses.dataclass(frozen=True)
+class Joint:
+    """One joint of ``gear_states``: its name and how it is read from the state.
+
+    position = scale * x[state]; velocity = scale * x[rate] when ``rate`` is a state index,
+    else scale * dx/dt[state] (a first-order state such as the tire deflection); ``scale``
+    is 1 or the value of the parameter it names (lambda = sigma alpha).
+    """
+
+    name: str
+    state: int
+    rate: Optional[int] = None
+    scale: Optional[str] = None
+
+
+@njit(cache=False, inline='always')
+def central_differences(rhs, x, v, c):
+    """Central-difference Jacobian of a compiled ``rhs(x, v, c)``: steps 1e-7 max(|x_i|, 1).
+
+    Inlined into a plant's own compiled ``_jacobian`` (a compiled function taking another
+    as argument cannot be cached by numba; its inlined caller can).
+    """
+    n = x.size
+    jac = np.empty((n, n))
+    for i in range(n):
+        h = 1e-7 * max(abs(x[i]), 1.0)
+        xp = x.copy()
+        xm = x.copy()
+        xp[i] += h
+        xm[i] -= h
+        jac[:, i] = (rhs(xp, v, c) - rhs(xm, v, c)) / (2.0 * h)
+    return jac
+
+
 class Plant:
     """Base class of a gear model (see the module docstring). Subclasses set the class data."""
 
@@ -85,12 +129,28 @@ class Plant:
     joints: Tuple[Tuple[str, int], ...] = ()
     #: Index of the state whose amplitude is a cycle's amplitude (and normalises l_1).
     amplitude_state: int = 0
+    #: Declared parameters, in packing order (plants that do not override parameters()).
+    table: Tuple[Parameter, ...] = ()
+    #: Compiled ``rhs(x, v, c)`` and ``jacobian(x, v, c)`` (staticmethods) of such plants.
+    compiled_rhs = None
+    compiled_jacobian = None
+    #: Compiled ``wrench(x, v, c)`` -> (force.y, force.z, torque.z) of ``tire_wrench``.
+    compiled_wrench = None
+    #: ``gear_states`` joints, in message order (see :class:`Joint`).
+    gear_states: Tuple[Joint, ...] = ()
+    #: The parameter that turns distance into the wheel angle (``wheel`` joint: s / R,
+    #: rate v / R); None: the plant has no wheel radius and no ``wheel`` joint.
+    wheel_radius: Optional[str] = None
+    #: |x[i]| beyond which the state has left the model's range (the run diverged).
+    runaway_limits: Tuple[Tuple[int, float], ...] = ()
+    #: One line per message field the plant carries (docs/plants_and_charts.md).
+    message_notes: Tuple[str, ...] = ()
 
     # ------------------------------------------------------------------ declared data
 
     def parameters(self) -> Dict[str, Parameter]:
         """The parameters with their shipped values and provenance, in order."""
-        raise NotImplementedError
+        return {p.name: p for p in self.table}
 
     def defaults(self) -> Dict[str, Any]:
         """The shipped parameter values, ``{name: value}``."""
@@ -167,8 +227,8 @@ class Plant:
         return self.pack_checked(self.validate(values))
 
     def pack_checked(self, values: Mapping[str, Any]) -> np.ndarray:
-        """The coefficient vector of values already validated (see :meth:`with_value`)."""
-        raise NotImplementedError
+        """The coefficient vector of values already validated: :attr:`table` order."""
+        return np.array([values[p.name] for p in self.table], dtype=float)
 
     def with_value(self, values: Mapping[str, Any], name: str, value: float) -> Dict[str, Any]:
         """Validated ``values`` (a complete, checked set) with one number changed, checked."""
@@ -180,11 +240,64 @@ class Plant:
 
     def rhs(self, x: np.ndarray, v: float, c: np.ndarray) -> np.ndarray:
         """dx/dt at state x and speed v (m/s), flat runway, no external input."""
-        raise NotImplementedError
+        return self.compiled_rhs(np.asarray(x, dtype=float), float(v), c)
 
     def jacobian(self, x: np.ndarray, v: float, c: np.ndarray) -> np.ndarray:
-        """d(rhs)/dx at (x, v): central differences unless a subclass is analytic."""
+        """d(rhs)/dx at (x, v): the compiled one, else central differences."""
+        if self.compiled_jacobian is not None:
+            return self.compiled_jacobian(np.asarray(x, dtype=float), float(v), c)
         return finite_difference_jacobian(self.rhs, x, v, c)
+
+    def wrench(self, x: np.ndarray, v: float, c: np.ndarray) -> np.ndarray:
+        """(force.y, force.z, torque.z) of ``tire_wrench`` at (x, v): see message_notes."""
+        return self.compiled_wrench(np.asarray(x, dtype=float), float(v), c)
+
+    # ------------------------------------------------------------------ runs
+
+    def gear(self, values: Mapping[str, Any]):
+        """What a run session takes: the validated values with their plant."""
+        return PlantGear(self, self.validate(values))
+
+    def new_session(self, gear, schedule, profile, dt_s, steps_per_period,
+                    initial_disturbance_rad):
+        """The run session of this plant (:mod:`shimmy_ros.core.run.plant_session`)."""
+        from shimmy_ros.core.run.plant_session import PlantSession
+        return PlantSession(gear, schedule, profile, dt_s, steps_per_period,
+                            initial_disturbance_rad)
+
+    def override(self, gear, overrides):
+        """A gear with command-line ``name=value`` overrides applied."""
+        return self.gear(self.apply_overrides(gear.values, overrides)) if overrides else gear
+
+    def describe_parameter(self, name: str) -> Tuple[str, Optional[Tuple[float, float]]]:
+        """(one line for a node's parameter descriptor, accepted range or None)."""
+        p = self.parameters()[name]
+        rng = None if p.low is None or p.high is None else (p.low, p.high)
+        return (f'{p.description} [{p.unit}]; must be in [{p.low}, {p.high}] '
+                f'(None: unbounded); value from {p.provenance}', rng)
+
+    def check_value(self, name: str, value: Any) -> None:
+        """Raise ParameterError naming the value when ``name`` does not accept it."""
+        self.parameters()[name].check(value)
+
+    @property
+    def label(self) -> str:
+        """A few words for a start-up line."""
+        return f'{self.name} gear ({self.title})'
+
+    def linear_analysis(self, gear, settings: Mapping[str, Any]):
+        """The run verdict's stability analysis of a gear (open loop: no actuator)."""
+        from shimmy_ros.core.run.plant_session import PlantLinearAnalysis
+        return PlantLinearAnalysis(gear)
+
+    def from_recorded(self, values: Mapping[str, Any], where: str):
+        """The gear of a run file's ``gear_parameters`` (without ``model``)."""
+        return self.gear(self.validate(values, where))
+
+    def joint_names(self) -> Tuple[str, ...]:
+        """The ``gear_states`` joint names, in message order."""
+        return tuple(j.name for j in self.gear_states) + (
+            ('wheel',) if self.wheel_radius is not None else ())
 
     def equilibrium_guess(self, v: float, c: np.ndarray) -> np.ndarray:
         """A starting point for the equilibrium of straight rolling (zeros)."""
@@ -212,3 +325,28 @@ def finite_difference_jacobian(rhs, x, v, c, relative: float = 1e-7) -> np.ndarr
         xm[i] -= h
         jac[:, i] = (np.asarray(rhs(xp, v, c)) - np.asarray(rhs(xm, v, c))) / (2.0 * h)
     return jac
+
+
+class PlantGear:
+    """A plant with a complete, validated set of values (what a run of it takes).
+
+    :meth:`to_dict` is the gear file's form: ``model`` and the flat values.
+    """
+
+    def __init__(self, plant: Plant, values: Mapping[str, Any]):
+        self.plant = plant
+        self.values = dict(values)
+        self.coefficients = plant.pack_checked(self.values)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """``{'model': name, **values}``."""
+        return dict({'model': self.plant.name}, **self.values)
+
+    def replace(self, **changes: Any) -> 'PlantGear':
+        """A copy with ``changes`` applied (validated)."""
+        return PlantGear(self.plant, self.plant.with_values(self.values, **changes))
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, PlantGear) and other.to_dict() == self.to_dict()
+
+    __hash__ = None

@@ -15,7 +15,8 @@ import numpy as np
 
 from shimmy_ros.core.physics import model, parameters as gear
 from shimmy_ros.core.physics.model import State
-from shimmy_ros.core.plants.base import finite_difference_jacobian, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import (
+    finite_difference_jacobian, Joint, Parameter, Plant, Quantity)
 
 _LINE = re.compile(r'^(\w+):\s*([^#]+?)\s*#\s*\[([^\]]*)\]\s*([^;]*);\s*(.*)$')
 _DESCRIPTIONS = {
@@ -70,6 +71,19 @@ class Dsj2023(Plant):
                    for s, u in zip(State, model.STATE_UNITS))
     joints = (('shimmy', int(State.PSI)), ('lateral_bending', int(State.DELTA)))
     amplitude_state = int(State.PSI)
+    # (what the compiled period step of core/run/stepper.py writes, declared for the docs
+    # and for readers: this plant's runs keep their own, bit-pinned path)
+    gear_states = (Joint('psi', int(State.PSI), int(State.PSI_DOT)),
+                   Joint('delta', int(State.DELTA), int(State.DELTA_DOT)),
+                   Joint('z_t', int(State.Z_T), int(State.Z_T_DOT)),
+                   Joint('z_s', int(State.Z_S), int(State.Z_S_DOT)),
+                   Joint('lambda', int(State.ALPHA), None, 'relaxation_length_m'))
+    wheel_radius = 'wheel_radius_m'
+    runaway_limits = tuple((int(k), v) for k, v in model.RUNAWAY_LIMITS.items())
+    message_notes = ('gear_states: psi, delta (rad), z_t, z_s, lambda = sigma alpha (m), '
+                     'wheel (s / R, rad)',
+                     'tire_wrench: force.y = F_R (eq 10), force.z = F_v (eq 11), torque.z = '
+                     'F_v A tau - F_R (R tau + e)')
 
     def parameters(self) -> Dict[str, Parameter]:
         """GearParameters fields with the shipped values and their file comments."""
@@ -121,6 +135,53 @@ class Dsj2023(Plant):
         if not np.any(x):
             return model.jacobian(float(v), c)
         return finite_difference_jacobian(self.rhs, x, v, c)
+
+    def gear(self, values):
+        """The validated :class:`GearParameters` (what GearSession and the analyses take)."""
+        return gear.from_mapping(values, 'dsj2023 parameters')
+
+    def new_session(self, params, schedule, profile, dt_s, steps_per_period,
+                    initial_disturbance_rad):
+        """The 5-DOF model's own :class:`~shimmy_ros.core.run.session.GearSession`."""
+        from shimmy_ros.core.run.session import GearSession
+        return GearSession(params, schedule, profile, dt_s, steps_per_period,
+                           initial_disturbance_rad)
+
+    def override(self, params, overrides):
+        """:func:`parameters.apply_overrides` (switches, choices and numbers)."""
+        return gear.apply_overrides(params, overrides)
+
+    def describe_parameter(self, name):
+        """The line gear_sim has always declared (symbol, equations, constraint)."""
+        info = gear.field_info(name)
+        must = (f'one of: {", ".join(info["choices"])}' if info['choices']
+                else info['constraint'])
+        return (f'{info["description"]} [{info["unit"]}], symbol {info["symbol"]}, '
+                f'eq {info["equations"]}; must be {must}', info['accepted'])
+
+    def check_value(self, name, value):
+        """:func:`parameters.check_value`."""
+        gear.check_value(name, value)
+
+    @property
+    def label(self):
+        """The start-up line's words."""
+        return '5-DOF nose gear'
+
+    def linear_analysis(self, params, settings):
+        """:class:`verdict.LinearAnalysis`, closed loop when the settings' controller closes it."""
+        from shimmy_ros.core.analysis import verdict
+        return verdict.LinearAnalysis(params, verdict.loop_from_settings(settings))
+
+    def from_recorded(self, values, where):
+        """:func:`parameters.from_recorded` (files from before tire_law included)."""
+        return gear.from_recorded(values, where)
+
+    def wrench(self, x, v, c):
+        """(F_R, F_v, strut-axis moment) of :func:`model.outputs` on a flat runway."""
+        y = model.outputs(np.asarray(x, dtype=float), 0.0, c)
+        return np.array([y[model.Output.LATERAL_FORCE], y[model.Output.VERTICAL_FORCE],
+                         y[model.Output.STRUT_MOMENT]])
 
     def mode_weights(self, values):
         """Torsional (psi, sqrt I_z), lateral (delta, sqrt I_x), vertical (z_t, sqrt M_u)."""

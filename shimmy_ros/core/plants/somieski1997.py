@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import central_differences, Joint, Parameter, Plant, Quantity
 
 _M = 'DST Matlab/parameterset.m'
 
@@ -59,8 +59,6 @@ _PARAMETERS = (
     Parameter('side_force_limit_rad', 'rad', math.radians(5.0), f'{_M} parameters(12) delta',
               'delta: slip angle at which the side force saturates', 1e-6, math.pi / 2),
 )
-_ORDER = tuple(p.name for p in _PARAMETERS)
-_BY_NAME = {p.name: p for p in _PARAMETERS}
 
 
 @njit
@@ -86,17 +84,27 @@ def _rhs(x, v, c):
 
 @njit
 def _jacobian(x, v, c):
-    """Central differences of _rhs, compiled (steps 1e-7 max(|x_i|, 1))."""
-    n = x.size
-    jac = np.empty((n, n))
-    for i in range(n):
-        h = 1e-7 * max(abs(x[i]), 1.0)
-        xp = x.copy()
-        xm = x.copy()
-        xp[i] += h
-        xm[i] -= h
-        jac[:, i] = (_rhs(xp, v, c) - _rhs(xm, v, c)) / (2.0 * h)
-    return jac
+    """Central differences of _rhs (:func:`~shimmy_ros.core.plants.base.central_differences`)."""
+    return central_differences(_rhs, x, v, c)
+
+
+@njit
+def _wrench(x, v, c):
+    """(F_y, 0, M_z - e F_y): the side force and the tire's moment about the strut axis."""
+    e, fz, c_f, c_m, sigma, alpha_g, delta = c[1], c[3], c[5], c[6], c[9], c[10], c[11]
+    alpha = math.atan(x[2] / sigma)
+    if abs(alpha) <= delta:
+        f_y = c_f * fz * alpha
+    else:
+        f_y = c_f * fz * delta * math.copysign(1.0, alpha)
+    m_z = 0.0
+    if abs(alpha) <= alpha_g:
+        m_z = c_m * fz * (alpha_g / math.pi) * math.sin(math.pi * alpha / alpha_g)
+    out = np.empty(3)
+    out[0] = f_y
+    out[1] = 0.0
+    out[2] = m_z - e * f_y
+    return out
 
 
 class Somieski1997(Plant):
@@ -111,22 +119,16 @@ class Somieski1997(Plant):
               Quantity('lambda', 'm', 'tire lateral deflection'))
     joints = (('shimmy', 0),)
     amplitude_state = 0
-
-    def parameters(self):
-        """Return the declared values of the Matlab file, provenance per value."""
-        return dict(_BY_NAME)
-
-    def pack_checked(self, values):
-        """Coefficients in declaration order."""
-        return np.array([values[n] for n in _ORDER], dtype=float)
-
-    def rhs(self, x, v, c):
-        """The two equations of the module docstring."""
-        return _rhs(np.asarray(x, dtype=float), float(v), c)
-
-    def jacobian(self, x, v, c):
-        """Central differences of the right-hand side, compiled."""
-        return _jacobian(np.asarray(x, dtype=float), float(v), c)
+    table = _PARAMETERS
+    compiled_rhs = staticmethod(_rhs)
+    compiled_jacobian = staticmethod(_jacobian)
+    compiled_wrench = staticmethod(_wrench)
+    gear_states = (Joint('psi', 0, 1), Joint('lambda', 2))
+    runaway_limits = ((0, math.pi / 2.0), (2, 1.0))
+    message_notes = ('gear_states: psi (rad), lambda (m, its rate from the tire equation); '
+                     'no delta, z_t, z_s, wheel (no bending, constant load, no wheel radius)',
+                     'tire_wrench: force.y = F_y, force.z = 0 (constant F_z), '
+                     'torque.z = M_z - e F_y')
 
     def mode_weights(self, values):
         """One mode family: torsional."""

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import central_differences, Joint, Parameter, Plant, Quantity
 
 _F = '5d.f STPNT'
 _K = '5d.f FUNC constant'
@@ -69,8 +69,6 @@ _PARAMETERS = (
     Parameter('side_force_factor_per_rad', '1/rad', 0.01, f'{_K} in FY (0.01)',
               'k_F: F_y = k_F F_z atan(7 tan alpha) cos(0.95 atan(7 tan alpha))', 0.0, None),
 )
-_ORDER = tuple(p.name for p in _PARAMETERS)
-_BY_NAME = {p.name: p for p in _PARAMETERS}
 
 
 @njit
@@ -104,17 +102,28 @@ def _rhs(x, v, c):
 
 @njit
 def _jacobian(x, v, c):
-    """Central differences of _rhs, compiled (steps 1e-7 max(|x_i|, 1))."""
-    n = x.size
-    jac = np.empty((n, n))
-    for i in range(n):
-        h = 1e-7 * max(abs(x[i]), 1.0)
-        xp = x.copy()
-        xm = x.copy()
-        xp[i] += h
-        xm[i] -= h
-        jac[:, i] = (_rhs(xp, v, c) - _rhs(xm, v, c)) / (2.0 * h)
-    return jac
+    """Central differences of _rhs (:func:`~shimmy_ros.core.plants.base.central_differences`)."""
+    return central_differences(_rhs, x, v, c)
+
+
+@njit
+def _wrench(x, v, c):
+    """(F_y, 0, M_z - e_eff F_y): the side force and the tire's moment about the strut axis."""
+    e, fz, tau, c_m, sigma, alpha_g, r, k_f = c[0], c[2], c[6], c[11], c[12], c[13], c[14], \
+        c[16]
+    lam = x[4]
+    e_eff = e * math.cos(tau) + (r + e * math.sin(tau)) * math.tan(tau)
+    alpha = math.atan(lam / sigma)
+    shape = math.atan(7.0 * lam / sigma)
+    f_y = k_f * shape * math.cos(0.95 * shape) * fz
+    m_z = 0.0
+    if abs(alpha) <= alpha_g:
+        m_z = -fz * c_m * (alpha_g / math.pi) * math.sin(alpha * math.pi / alpha_g)
+    out = np.empty(3)
+    out[0] = f_y
+    out[1] = 0.0
+    out[2] = m_z - e_eff * f_y
+    return out
 
 
 class Thota2009(Plant):
@@ -131,22 +140,17 @@ class Thota2009(Plant):
               Quantity('lambda', 'm', 'tire lateral deflection'))
     joints = (('shimmy', 0), ('lateral_bending', 2))
     amplitude_state = 0
-
-    def parameters(self):
-        """Values of 5d.f, provenance per value."""
-        return dict(_BY_NAME)
-
-    def pack_checked(self, values):
-        """Coefficients in declaration order."""
-        return np.array([values[n] for n in _ORDER], dtype=float)
-
-    def rhs(self, x, v, c):
-        """The three equations of the module docstring."""
-        return _rhs(np.asarray(x, dtype=float), float(v), c)
-
-    def jacobian(self, x, v, c):
-        """Central differences of the right-hand side, compiled."""
-        return _jacobian(np.asarray(x, dtype=float), float(v), c)
+    table = _PARAMETERS
+    compiled_rhs = staticmethod(_rhs)
+    compiled_jacobian = staticmethod(_jacobian)
+    compiled_wrench = staticmethod(_wrench)
+    gear_states = (Joint('psi', 0, 1), Joint('delta', 2, 3), Joint('lambda', 4))
+    wheel_radius = 'wheel_radius_m'
+    runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 4.0), (4, 1.0))
+    message_notes = ('gear_states: psi, delta (rad), lambda (m, its rate from the tire '
+                     'equation), wheel (s / R, rad); no z_t, z_s (the load is constant)',
+                     'tire_wrench: force.y = F_y, force.z = 0 (constant F_z: no dynamic '
+                     'load), torque.z = M_z - e_eff F_y')
 
     def mode_weights(self, values):
         """Torsional (psi, sqrt I_z) and lateral (delta, sqrt I_x)."""

@@ -28,7 +28,7 @@ from typing import Mapping, Tuple
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import Joint, Parameter, Plant, Quantity
 
 _CHOSEN = 'chosen for the analytic check (light nose-wheel order of magnitude)'
 
@@ -52,8 +52,6 @@ _PARAMETERS = (
               'F_max: the side force saturates at F_max (tanh); no effect on the linear '
               'boundary', 1e-6, None),
 )
-_ORDER = tuple(p.name for p in _PARAMETERS)
-_BY_NAME = {p.name: p for p in _PARAMETERS}
 
 
 @njit
@@ -86,6 +84,18 @@ def _jacobian(x, v, c):
     return jac
 
 
+@njit
+def _wrench(x, v, c):
+    """(F_y, 0, -(e + C_M / C_F) F_y): side force, moment about the swivel axis."""
+    e, c_f, c_m, f_max = c[3], c[6], c[7], c[8]
+    f_y = f_max * math.tanh(c_f * x[2] / f_max)
+    out = np.empty(3)
+    out[0] = f_y
+    out[1] = 0.0
+    out[2] = -(e + c_m / c_f) * f_y
+    return out
+
+
 class TowedWheel(Plant):
     """Castered wheel, elastic king-pin, straight-tangent tire (3 states)."""
 
@@ -98,22 +108,16 @@ class TowedWheel(Plant):
               Quantity('alpha', 'rad', 'tire slip angle lambda / sigma'))
     joints = (('shimmy', 0),)
     amplitude_state = 0
-
-    def parameters(self):
-        """Return the declared values, chosen for the check."""
-        return dict(_BY_NAME)
-
-    def pack_checked(self, values):
-        """Coefficients in declaration order."""
-        return np.array([values[n] for n in _ORDER], dtype=float)
-
-    def rhs(self, x, v, c):
-        """The two equations of the module docstring."""
-        return _rhs(np.asarray(x, dtype=float), float(v), c)
-
-    def jacobian(self, x, v, c):
-        """Analytic Jacobian."""
-        return _jacobian(np.asarray(x, dtype=float), float(v), c)
+    table = _PARAMETERS
+    compiled_rhs = staticmethod(_rhs)
+    compiled_jacobian = staticmethod(_jacobian)
+    compiled_wrench = staticmethod(_wrench)
+    gear_states = (Joint('psi', 0, 1), Joint('lambda', 2, None, 'relaxation_length_m'))
+    runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 2.0))
+    message_notes = ('gear_states: psi (rad), lambda = sigma alpha (m, rate sigma '
+                     'alpha_dot); no delta, z_t, z_s, wheel',
+                     'tire_wrench: force.y = F_y, force.z = 0 (no vertical dynamics), '
+                     'torque.z = -(e + C_M / C_F) F_y')
 
     def mode_weights(self, values):
         """One mode family: the shimmy (psi)."""

@@ -28,17 +28,17 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from shimmy_ros import __version__
+from shimmy_ros.core import plants
 from shimmy_ros.core.errors import brief, InputError, RunFileError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import command_from_cdr, profile_from_cdr, speed_from_cdr
 from shimmy_ros.core.formats.mcap_io import RunFile, RunWriter
-from shimmy_ros.core.physics import model, runway
-from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.physics.integrate import sample_profile, Status
+from shimmy_ros.core.physics import runway
+from shimmy_ros.core.physics.integrate import Status
 from shimmy_ros.core.physics.model import N_STATES, State
-from shimmy_ros.core.physics.parameters import apply_overrides, from_recorded, GearParameters
+from shimmy_ros.core.physics.parameters import GearParameters
 from shimmy_ros.core.progress import Progress
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
@@ -96,21 +96,6 @@ def offline_topics(session: GearSession) -> Dict[str, str]:
     return topics
 
 
-@njit
-def _period_rates(states, speeds, moments, distances, c, prof_s, prof_z, accel):
-    """dx/dt at each recorded state with its period's last speed and moment.
-
-    The axle's lateral acceleration goes into ``accel`` (as the period step computes it).
-    """
-    out = np.empty_like(states)
-    for i in range(states.shape[0]):
-        q, slope = sample_profile(prof_s, prof_z, distances[i])
-        model.rhs_moment_into(out[i], states[i], speeds[i], q, speeds[i] * slope,
-                              moments[i], c)
-        accel[i] = model.axle_lateral_acceleration(out[i], c)
-    return out
-
-
 class RunEngine:
     """A session, its node-parameter view and its output file: the node's loop, offline."""
 
@@ -129,7 +114,7 @@ class RunEngine:
         self._ids = {key: writer.channel(name, msgs.TOPICS[key].type_name, msgs.TOPICS[key].qos)
                      for key, name in topics.items()}
         self._clock = 'clock' in topics
-        self._states = fl.joint_state_layout()
+        self._states = fl.joint_state_layout(names=tuple(session.joint_names))
         self._wrench = fl.wrench_layout()
         self._clocks = fl.clock_layout()
 
@@ -267,16 +252,9 @@ class RunEngine:
         if k:
             last_speeds = speeds.reshape(m, n)[:k, -1]
             last_moments = moments.reshape(m, n)[:k, -1]
-            accel = np.empty(k)
-            rates = _period_rates(seg.states, last_speeds, last_moments, seg.distance_m,
-                                  sim._coefficients, sim.profile.distance_m,
-                                  sim.profile.elevation_m, accel)
+            position, velocity, force, torque, accel = s.period_columns(seg, last_speeds,
+                                                                        last_moments)
             stamps = self._stamps(steps0 + n * np.arange(1, k + 1, dtype=np.int64))
-            params = s.params
-            position, velocity = fl.joint_columns(seg.states, rates, last_speeds,
-                                                  seg.distance_m, params.wheel_radius_m,
-                                                  params.relaxation_length_m)
-            force, torque = fl.wrench_columns(seg.outputs)
             ids = [self._ids['gear_states'], self._ids['tire_wrench']]
             rows = [self._states.encode_many(stamp_ns=stamps, position=position,
                                              velocity=velocity),
@@ -291,10 +269,11 @@ class RunEngine:
                                                    seg.states[:, State.PSI_DOT], accel,
                                                    last_moments):
                     self.write(key, int(stamps[i]), data)
-            s._peaks.extend(np.abs(seg.states[-s._peaks.maxlen:, State.PSI]).tolist())
+            amp = s.amplitude_index
+            s._peaks.extend(np.abs(seg.states[-s._peaks.maxlen:, amp]).tolist())
             tail = slice(max(0, k - s._psi.maxlen), k)
             s._psi.extend(zip(((steps0 + n * np.arange(1, k + 1)[tail]) * sim.dt_s).tolist(),
-                              seg.states[tail, State.PSI].tolist()))
+                              seg.states[tail, amp].tolist()))
         if sim.status != Status.OK:
             s.diverged_at_s = sim.time_s
             if self._clock:
@@ -320,7 +299,7 @@ class RunEngine:
             sample = s.run_period()
             stamp = self.stamp_ns()
             if sample is not None:
-                for key, message in msgs.sample_messages(stamp, sample, s.params):
+                for key, message in s.sample_messages(stamp, sample):
                     self.write(key, stamp, self._codec[key].encode(message))
                 for key, data in s.rig_messages(stamp):
                     self.write(key, stamp, data)
@@ -489,7 +468,7 @@ def run_settings(meta: Dict[str, Any], where: str) -> Dict[str, Any]:
     return settings
 
 
-def _snapshot(meta: Dict[str, Any], where: str) -> Dict[str, Any]:
+def _snapshot(meta: Dict[str, Any], where: str, n_states: int = N_STATES) -> Dict[str, Any]:
     start = meta.get('start')
     if not isinstance(start, dict):
         raise RunFileError(f'{where}: start must be a mapping, got {brief(start)}')
@@ -497,10 +476,10 @@ def _snapshot(meta: Dict[str, Any], where: str) -> Dict[str, Any]:
     _int(start, 'steps', 0, MAX_PERIODS * MAX_STEPS_PER_PERIOD, where)
     _number(start, 'distance_m', -1e12, 1e12, where)
     state = start.get('state')
-    if not isinstance(state, list) or len(state) != N_STATES or not all(
+    if not isinstance(state, list) or len(state) != n_states or not all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
             for x in state):
-        raise RunFileError(f'{where}: state must be {N_STATES} finite numbers, got '
+        raise RunFileError(f'{where}: state must be {n_states} finite numbers, got '
                            f'{brief(state)}')
     if not isinstance(start.get('status'), str) or start['status'] not in Status.__members__:
         raise RunFileError(f'{where}: status must be one of {", ".join(Status.__members__)}, '
@@ -541,11 +520,14 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
         if not isinstance(meta['gear_parameters'], dict):
             raise RunFileError(f'{where}: gear_parameters must be a mapping')
         try:
-            # a file of a version before tire_law: recorded with the paper's cubic law
-            gear = from_recorded(meta['gear_parameters'], where)
+            # a file of a version before tire_law: recorded with the paper's cubic law;
+            # a plant other than the default is named by the mapping's 'model' key
+            plant, gear = plants.from_recorded(meta['gear_parameters'], where)
         except ShimmyError as exc:
             raise RunFileError(str(exc)) from None
-    params = apply_overrides(gear, overrides)
+    else:
+        plant = plants.plant_of(gear)
+    params = plant.override(gear, overrides)
     node = run_settings(meta, where)
     steps = _int(meta, 'steps_per_period', 1, MAX_STEPS_PER_PERIOD, where)
     dt = _number(meta, 'model_step_s', *_PARAMS['model_step_s'].limits, where)
@@ -562,7 +544,7 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
     if not isinstance(topics, dict) or not all(isinstance(k, str) and isinstance(v, str)
                                                for k, v in topics.items()):
         raise RunFileError(f'{where}: topics must map names to topics')
-    start = _snapshot(meta, where)
+    start = _snapshot(meta, where, plant.n_states)
     source = meta.get('runway_profile')
     source = dict(source) if isinstance(source, dict) else {'kind': 'unknown'}
     if runway_csv is not None:
@@ -576,9 +558,9 @@ def session_from_run(run: RunFile, overrides: Sequence[str] = (),
         raise RunFileError(f'{run.path}: the recording does not carry its runway profile '
                            f'points (runway.kind {node["runway.kind"]!r}, profile '
                            f'{brief(source.get("kind"))}): pass the profile with --runway-csv')
-    session = GearSession(params, SpeedSchedule.from_settings(node), profile, dt, steps,
-                          initial_disturbance_rad=0.0)
     try:
+        session = plant.new_session(params, SpeedSchedule.from_settings(node), profile, dt,
+                                    steps, 0.0)
         session.configure_rig(node)
         session.restore(start)
     except ShimmyError as exc:

@@ -17,10 +17,15 @@ import numpy as np
 
 from shimmy_ros.core.analysis import oscillation, stability, verdict as verdicts
 from shimmy_ros.core.errors import InputError, ShimmyError
+from shimmy_ros.core.formats.fixed_layout import joint_columns, wrench_columns
+from shimmy_ros.core.formats.messages import JOINT_NAMES, sample_messages
+from shimmy_ros.core.physics import model
+from shimmy_ros.core.physics.compiled import njit
 from shimmy_ros.core.physics.integrate import (
-    _LIMIT_INDEX, _LIMIT_VALUE, check_speed, Simulator, Status)
+    _LIMIT_INDEX, _LIMIT_VALUE, check_speed, sample_profile, Simulator, Status)
 from shimmy_ros.core.physics.model import State
-from shimmy_ros.core.physics.parameters import convert_value, from_mapping, GearParameters
+from shimmy_ros.core.physics.parameters import (
+    convert_value, from_mapping, GearParameters, MODEL_NAME)
 from shimmy_ros.core.physics.runway import flat, RunwayProfile
 from shimmy_ros.core.run import stepper
 from shimmy_ros.core.run.rig import Rig
@@ -112,6 +117,21 @@ def changed_settings(params: GearParameters, settings: Dict[str, Any],
     return result, new
 
 
+@njit
+def period_rates(states, speeds, moments, distances, c, prof_s, prof_z, accel):
+    """dx/dt at each recorded state with its period's last speed and moment.
+
+    The axle's lateral acceleration goes into ``accel`` (as the period step computes it).
+    """
+    out = np.empty_like(states)
+    for i in range(states.shape[0]):
+        q, slope = sample_profile(prof_s, prof_z, distances[i])
+        model.rhs_moment_into(out[i], states[i], speeds[i], q, speeds[i] * slope,
+                              moments[i], c)
+        accel[i] = model.axle_lateral_acceleration(out[i], c)
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class Sample:
     """The state at the end of one publish period."""
@@ -125,7 +145,19 @@ class Sample:
 
 
 class GearSession:
-    """Simulation, inputs and bookkeeping of one gear run (see the module docstring)."""
+    """Simulation, inputs and bookkeeping of one gear run (see the module docstring).
+
+    This is the session of the default plant (dsj2023, compiled period step); other plants
+    run in :class:`~shimmy_ros.core.run.plant_session.PlantSession`, which overrides what
+    is per plant. Both say what their messages carry: ``joint_names`` of gear_states and
+    the ``message_slices`` (position, velocity, force, torque) of the period values.
+    """
+
+    #: gear_states joint names, and the slices of :meth:`step_period`'s values.
+    joint_names = JOINT_NAMES
+    message_slices = (stepper.POSITION, stepper.VELOCITY, stepper.FORCE, stepper.TORQUE)
+    #: The state index of the shimmy angle (amplitude, verdict).
+    amplitude_index = int(State.PSI)
 
     def __init__(self, params: GearParameters, schedule: SpeedSchedule,
                  profile: Optional[RunwayProfile] = None, dt_s: float = 1e-3,
@@ -194,6 +226,38 @@ class GearSession:
         return self.sim.params
 
     @property
+    def plant(self):
+        """The plant of the run (:mod:`shimmy_ros.core.plants`)."""
+        from shimmy_ros.core import plants
+        return plants.get(MODEL_NAME)
+
+    def changed_settings(self, settings: Dict[str, Any], changes: Dict[str, Any]):
+        """:func:`changed_settings` of this session's gear (a ShimmyError names a bad value)."""
+        return changed_settings(self.params, settings, changes)
+
+    def sample_messages(self, time_ns: int, sample: Sample) -> List[Tuple[str, dict]]:
+        """The messages of one published period (:func:`messages.sample_messages`)."""
+        return sample_messages(time_ns, sample, self.params)
+
+    def period_columns(self, seg, last_speeds: np.ndarray, last_moments: np.ndarray):
+        """(position, velocity, force, torque, axle acceleration) of a segment's periods.
+
+        ``seg`` holds one recorded state per period (its last step's speed and moment in
+        ``last_speeds``, ``last_moments``): the columns the replay encodes in blocks.
+        """
+        sim = self.sim
+        k = seg.states.shape[0]
+        accel = np.empty(k)
+        rates = period_rates(seg.states, last_speeds, last_moments, seg.distance_m,
+                             sim._coefficients, sim.profile.distance_m,
+                             sim.profile.elevation_m, accel)
+        params = self.params
+        position, velocity = joint_columns(seg.states, rates, last_speeds, seg.distance_m,
+                                           params.wheel_radius_m, params.relaxation_length_m)
+        force, torque = wrench_columns(seg.outputs)
+        return position, velocity, force, torque, accel
+
+    @property
     def analysis(self) -> verdicts.LinearAnalysis:
         """The stability analysis in effect now.
 
@@ -229,7 +293,7 @@ class GearSession:
     def apply_changes(self, settings: Dict[str, Any], changes: Dict[str, Any]
                       ) -> Dict[str, Any]:
         """Apply validated parameter changes between periods; returns the new run settings."""
-        params, new = changed_settings(self.params, settings, changes)
+        params, new = self.changed_settings(settings, changes)
         if any(name.startswith('gear.') for name in changes):
             self.set_parameters(params)
         if any(name in VELOCITY_SETTINGS for name in changes):
@@ -351,13 +415,7 @@ class GearSession:
         if self.paused or self.diverged:
             return None
         sim = self.sim
-        n = self.steps_per_period
-        if self.external_speed_m_s is not None:
-            self._speeds.fill(self.external_speed_m_s)
-        elif self.schedule.kind == 'constant':
-            self._speeds.fill(self.schedule.constant_m_s)
-        else:
-            self._speeds[:] = self.schedule.speeds(sim.time_s, sim.dt_s, n)
+        self._fill_speeds()
         if self.rig is not None and self.rig.actuator is not None:
             self.rig.actuator.fill(sim.steps, self._moments)
         x = self._x
@@ -381,6 +439,16 @@ class GearSession:
         self._peaks.append(abs(float(x[State.PSI])))
         self._psi.append((sim.time_s, float(x[State.PSI]), float(self._speeds[-1])))
         return self._values
+
+    def _fill_speeds(self) -> None:
+        """The speeds of the next period's steps into the reused array."""
+        sim = self.sim
+        if self.external_speed_m_s is not None:
+            self._speeds.fill(self.external_speed_m_s)
+        elif self.schedule.kind == 'constant':
+            self._speeds.fill(self.schedule.constant_m_s)
+        else:
+            self._speeds[:] = self.schedule.speeds(sim.time_s, sim.dt_s, self.steps_per_period)
 
     def rig_messages(self, stamp_ns: int) -> List[Tuple[str, bytes]]:
         """The rig's messages due at the end of the period just run (stamped ``stamp_ns``).
