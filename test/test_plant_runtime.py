@@ -11,12 +11,13 @@ import signal
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from conftest import REPO
 from shimmy_ros.core.formats import mcap_io
 from shimmy_ros.core.plants import base, get, thota2009, towed_wheel
-from shimmy_ros.tools import report_cli, resimulate_cli, simulate_cli
+from shimmy_ros.tools import report_cli, resimulate_cli, simulate_cli, study_cli
 
 #: gear_states joints per plant (docs/plants_and_charts.md); a plant's missing ones left out.
 JOINTS = {'thota2009': ['psi', 'delta', 'lambda', 'wheel'],
@@ -145,3 +146,32 @@ def test_node_runs_a_non_default_plant_over_dds(run):
                                     (None, 'pending'), 'critical velocity')
     assert 5.0 < float(status['critical_velocity_m_s']) < 20.0    # 11.07 m/s linearised
     assert node.stop(signal.SIGINT) == 0
+
+
+def _study(tmp_path, quantities, extra=''):
+    spec = tmp_path / 'towed.yaml'
+    spec.write_text(f'base: {_gear_file("towed_wheel")}\n'
+                    'grid:\n  parameters:\n'
+                    '    torsional_stiffness_nm_per_rad: {values: [5000.0, 10000.0, 20000.0]}\n'
+                    f'quantities: {quantities}\nspeed_range_m_s: [0.5, 100.0]\n{extra}')
+    return study_cli.main([str(spec), '-o', str(tmp_path / 'out'), '--workers', '1',
+                           '--no-figures', '--quiet'])
+
+
+def test_study_of_the_towed_wheel_finds_its_closed_form_boundary(tmp_path):
+    assert _study(tmp_path, '[critical_velocity, {spectral_abscissa: {speeds_m_s: [50]}}]') == 0
+    table = pq.read_table(tmp_path / 'out' / 'results.parquet').to_pydict()
+    values = towed_wheel.TowedWheel().defaults()
+    for k, v_c, f in zip(table['torsional_stiffness_nm_per_rad'],
+                         table['critical_velocity_m_s'], table['onset_frequency_hz']):
+        exact = dict(values, torsional_stiffness_nm_per_rad=k)
+        v_exact = towed_wheel.hopf_speeds(exact)[0]         # Routh-Hurwitz, closed form
+        assert v_c == pytest.approx(v_exact, rel=1e-6)
+        assert f == pytest.approx(towed_wheel.hopf_frequency_rad_s(exact, v_exact)
+                                  / (2 * math.pi), rel=1e-5)
+    assert all(s > 0 for s in table['spectral_abscissa_per_s_at_50_m_s'])   # past onset
+
+
+def test_study_of_a_plant_refuses_what_only_the_default_model_computes(tmp_path, capsys):
+    assert _study(tmp_path, '[{limit_cycle_amplitude: {speed_m_s: 20.0}}]') == 2
+    assert 'batch kernels' in capsys.readouterr().err

@@ -145,6 +145,9 @@ class Plant:
     runaway_limits: Tuple[Tuple[int, float], ...] = ()
     #: One line per message field the plant carries (docs/plants_and_charts.md).
     message_notes: Tuple[str, ...] = ()
+    #: True when the study's compiled batch kernels (time-domain runs, limit cycles,
+    #: elasticities) exist for the plant; otherwise a study computes the linear quantities.
+    batch_kernels = False
 
     # ------------------------------------------------------------------ declared data
 
@@ -285,6 +288,79 @@ class Plant:
         """A few words for a start-up line."""
         return f'{self.name} gear ({self.title})'
 
+    # ------------------------------------------------------------------ studies
+
+    def interval(self, name: str) -> Tuple[float, float, bool, bool]:
+        """(lower, upper, lower open, upper open) of the values a parameter may take."""
+        p = self.parameters()[name]
+        return (-math.inf if p.low is None else p.low, math.inf if p.high is None else p.high,
+                p.low is None, p.high is None)
+
+    def coefficients_of(self, gear) -> np.ndarray:
+        """The packed coefficients of a gear."""
+        return gear.coefficients
+
+    def analysable(self, c: np.ndarray, speed_range_m_s) -> bool:
+        """True when the coefficients and the Jacobian at the range's ends are finite."""
+        if not np.all(np.isfinite(c)):
+            return False
+        with np.errstate(all='ignore'):
+            return all(np.all(np.isfinite(self.jacobian(self.equilibrium_guess(v, c), v, c)))
+                       for v in (float(speed_range_m_s[0]), float(speed_range_m_s[1])))
+
+    def spectral_abscissae(self, coefficients: np.ndarray, speeds_m_s) -> np.ndarray:
+        """Largest eigenvalue real part of each coefficient row at each speed, (n, speeds)."""
+        out = np.empty((coefficients.shape[0], len(speeds_m_s)))
+        for i, c in enumerate(coefficients):
+            for j, v in enumerate(speeds_m_s):
+                out[i, j] = self._eigenvalues(c, float(v)).real.max()
+        return out
+
+    def _eigenvalues(self, c: np.ndarray, v: float) -> np.ndarray:
+        jac = self.jacobian(self.equilibrium_guess(v, c), v, c)
+        return np.linalg.eigvals(jac.astype(np.complex128))
+
+    def critical_batch(self, coefficients: np.ndarray, speed_range_m_s, grid_step_m_s: float,
+                       gears=None):
+        """Critical velocities of many coefficient rows (a fast_stability.CriticalBatch).
+
+        The lowest speed of the range where the least stable eigenvalue's real part crosses
+        zero (bracketed on the grid, then Brent); the torsional share is the weight of the
+        'torsional' family in the onset eigenvector (:meth:`mode_weights`), 0-1.
+        """
+        from scipy.optimize import brentq
+        from shimmy_ros.core.analysis.fast_stability import CriticalBatch, Onset
+        lo, hi = (float(v) for v in speed_range_m_s)
+        grid = np.linspace(lo, hi, max(int(math.ceil((hi - lo) / grid_step_m_s)) + 1, 2))
+        n = coefficients.shape[0]
+        speed, freq = np.full(n, np.nan), np.full(n, np.nan)
+        onset, share = np.zeros(n, dtype=np.int64), np.full(n, np.nan)
+        solves = np.zeros(n, dtype=np.int64)
+        weights = self.mode_weights(self.defaults() if gears is None else gears[0].values)
+        for i, c in enumerate(coefficients):
+            rates = np.array([self._eigenvalues(c, v).real.max() for v in grid])
+            solves[i] = grid.size
+            above = np.flatnonzero(rates > 0.0)
+            if above.size == 0:
+                onset[i] = Onset.NONE
+                continue
+            if above[0] == 0:
+                v_c, onset[i] = lo, Onset.UNSTABLE_FROM_START
+            else:
+                k = int(above[0])
+                v_c = brentq(lambda v: self._eigenvalues(c, v).real.max(), grid[k - 1],
+                             grid[k], xtol=1e-6)
+                onset[i] = Onset.FOUND
+            jac = self.jacobian(self.equilibrium_guess(v_c, c), v_c, c)
+            ev, vec = np.linalg.eig(jac)
+            m = int(np.argmax(ev.real))
+            speed[i], freq[i] = v_c, abs(ev[m].imag) / (2.0 * math.pi)
+            parts = {label: (w * abs(vec[idx, m])) ** 2
+                     for label, (idx, w) in weights.items()}
+            total = sum(parts.values())
+            share[i] = parts.get('torsional', 0.0) / total if total > 0.0 else np.nan
+        return CriticalBatch(speed, freq, onset, share, solves, 0, (lo, hi))
+
     def linear_analysis(self, gear, settings: Mapping[str, Any]):
         """The run verdict's stability analysis of a gear (open loop: no actuator)."""
         from shimmy_ros.core.run.plant_session import PlantLinearAnalysis
@@ -345,6 +421,13 @@ class PlantGear:
     def replace(self, **changes: Any) -> 'PlantGear':
         """A copy with ``changes`` applied (validated)."""
         return PlantGear(self.plant, self.plant.with_values(self.values, **changes))
+
+    def __getattr__(self, name: str) -> Any:
+        """A parameter's value by name (as GearParameters' fields are read)."""
+        values = self.__dict__.get('values', {})
+        if name in values:
+            return values[name]
+        raise AttributeError(name)
 
     def __eq__(self, other) -> bool:
         return isinstance(other, PlantGear) and other.to_dict() == self.to_dict()

@@ -8,6 +8,7 @@ is the one the node and the tools use (bit for bit).
 """
 
 import functools
+import math
 import re
 from typing import Any, Dict, Mapping
 
@@ -18,6 +19,15 @@ from shimmy_ros.core.physics.model import State
 from shimmy_ros.core.plants.base import (
     finite_difference_jacobian, Joint, Parameter, Plant, Quantity)
 
+#: (lower, upper, lower open, upper open) of each constraint of the gear parameters.
+_INTERVALS = {
+    gear.POSITIVE: (0.0, math.inf, True, True),
+    gear.NON_NEGATIVE: (0.0, math.inf, False, True),
+    gear.NON_POSITIVE: (-math.inf, 0.0, True, False),
+    gear.FRACTION: (0.0, 1.0, True, False),
+    gear.RAKE: (0.0, math.pi / 2.0, False, True),
+    gear.FINITE: (-math.inf, math.inf, True, True),
+}
 _LINE = re.compile(r'^(\w+):\s*([^#]+?)\s*#\s*\[([^\]]*)\]\s*([^;]*);\s*(.*)$')
 _DESCRIPTIONS = {
     State.PSI: 'shimmy (yaw) angle about the strut axis',
@@ -167,6 +177,36 @@ class Dsj2023(Plant):
     def label(self):
         """The start-up line's words."""
         return '5-DOF nose gear'
+
+    batch_kernels = True
+
+    def interval(self, name):
+        """The interval of the parameter's constraint (parameters.POSITIVE, ...)."""
+        return _INTERVALS.get(gear.field_info(name)['constraint'],
+                              (-math.inf, math.inf, True, True))
+
+    def coefficients_of(self, params):
+        """:func:`model.pack`."""
+        return model.pack(params)
+
+    def analysable(self, c, speed_range_m_s):
+        """The coefficients and the analytic Jacobian at 0 and the range's top are finite."""
+        if not np.all(np.isfinite(c)):
+            return False
+        with np.errstate(all='ignore'):
+            return all(np.all(np.isfinite(model.jacobian(float(v), c)))
+                       for v in (0.0, speed_range_m_s[1]))
+
+    def spectral_abscissae(self, coefficients, speeds_m_s):
+        """The compiled batch of :mod:`fast_stability`."""
+        from shimmy_ros.core.analysis import fast_stability
+        return fast_stability.spectral_abscissae(coefficients, speeds_m_s)
+
+    def critical_batch(self, coefficients, speed_range_m_s, grid_step_m_s, gears=None):
+        """The compiled batch of :mod:`fast_stability` (with its reference fallback)."""
+        from shimmy_ros.core.analysis import fast_stability
+        return fast_stability.critical_velocities(coefficients, speed_range_m_s, grid_step_m_s,
+                                                  params=gears)
 
     def linear_analysis(self, params, settings):
         """:class:`verdict.LinearAnalysis`, closed loop when the settings' controller closes it."""

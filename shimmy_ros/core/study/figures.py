@@ -19,9 +19,9 @@ from typing import List, Optional
 
 import numpy as np
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.analysis import fast_stability
 from shimmy_ros.core.analysis.sensitivity import Elasticities
-from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.study import results
 from shimmy_ros.core.study.quantities import TORSIONAL_SHARE_THRESHOLD
 from shimmy_ros.core.study.spec import GRID, MONTE_CARLO, StudySpec
@@ -47,9 +47,9 @@ def _save(fig, path: Path) -> Path:
     return Path(path)
 
 
-def _label(name: str) -> str:
-    info = gear.field_info(name)
-    return f'{name} ({info["unit"]})' if info['unit'] not in ('-', '1') else name
+def _label(name: str, plant=None) -> str:
+    unit = (plant or plants.get(plants.DEFAULT_PLANT)).parameters()[name].unit
+    return f'{name} ({unit})' if unit not in ('-', '1') else name
 
 
 def _column(table, name: str) -> np.ndarray:
@@ -102,7 +102,7 @@ def _map_speed(spec: StudySpec, table, path: Path) -> Path:
         handles.append(line)
     handles.insert(0, ax.lines[0])
     ax.legend(handles=handles, fontsize=8, loc='best')
-    ax.set_xlabel(_label(name))
+    ax.set_xlabel(_label(name, spec.plant))
     ax.set_ylabel('forward speed (km/h)')
     ax.set_ylim(speeds[0] * KMH, speeds[-1] * KMH)
     ax.set_title(f'Stability of straight rolling: {spec.name}', fontsize=10)
@@ -139,8 +139,8 @@ def _map_plane(spec: StudySpec, table, path: Path) -> Path:
                    linestyles='--')
         ax.contourf(x, y, np.where(finite, mode, 0).astype(float), levels=[0.5, 1.5],
                     colors='none', hatches=['//'])
-    ax.set_xlabel(_label(ax_x.name))
-    ax.set_ylabel(_label(ax_y.name))
+    ax.set_xlabel(_label(ax_x.name, spec.plant))
+    ax.set_ylabel(_label(ax_y.name, spec.plant))
     ax.set_title('critical velocity; hatched: lateral onset, grey: no onset in range',
                  fontsize=9)
     if ref is not None:
@@ -154,8 +154,8 @@ def _map_plane(spec: StudySpec, table, path: Path) -> Path:
                             Patch(color=COLOURS['torsional'], label='shimmy below, torsional'),
                             Patch(color=COLOURS['lateral'], label='shimmy below, lateral')],
                    fontsize=8, loc='best')
-        ax2.set_xlabel(_label(ax_x.name))
-        ax2.set_ylabel(_label(ax_y.name))
+        ax2.set_xlabel(_label(ax_x.name, spec.plant))
+        ax2.set_ylabel(_label(ax_y.name, spec.plant))
         ax2.set_title(f'straight rolling up to {ref * KMH:.0f} km/h', fontsize=9)
     fig.suptitle(f'Stability map: {spec.name}', fontsize=11)
     return _save(fig, path)

@@ -76,7 +76,10 @@ class Chunk:
 
     def __init__(self, start: int, params: Sequence[GearParameters], coefficients: np.ndarray,
                  seed: int, speed_range_m_s: tuple, grid_step_m_s: float,
-                 values: Optional[np.ndarray] = None):
+                 values: Optional[np.ndarray] = None, plant=None):
+        """``plant``: the samples' plant (:mod:`shimmy_ros.core.plants`; None: the default)."""
+        from shimmy_ros.core import plants
+        self.plant = plant or plants.get(plants.DEFAULT_PLANT)
         self.start = start
         self.values = values
         self.params = list(params)
@@ -106,9 +109,8 @@ class Chunk:
     def critical(self) -> fast_stability.CriticalBatch:
         """Critical velocities of the chunk (computed once, shared by the quantities)."""
         if self._critical is None:
-            self._critical = fast_stability.critical_velocities(
-                self.coefficients, self.speed_range_m_s, self.grid_step_m_s,
-                params=self.params)
+            self._critical = self.plant.critical_batch(
+                self.coefficients, self.speed_range_m_s, self.grid_step_m_s, self.params)
         return self._critical
 
 
@@ -119,6 +121,8 @@ class Quantity:
     description = ''
     #: True when the quantity reads :meth:`Chunk.critical` (computed once per chunk).
     uses_critical = False
+    #: True when it needs the compiled batch kernels of the default plant (Plant.batch_kernels).
+    needs_batch_kernels = False
 
     def __init__(self, options: Optional[Mapping[str, Any]], where: str,
                  allowed: Sequence[str] = ()):
@@ -293,7 +297,7 @@ class SpectralAbscissa(Quantity):
                 for v in self.speeds_m_s]
 
     def compute(self, chunk: Chunk) -> Dict[str, Any]:
-        values = fast_stability.spectral_abscissae(chunk.coefficients, self.speeds_m_s)
+        values = chunk.plant.spectral_abscissae(chunk.coefficients, self.speeds_m_s)
         return {c.name: values[:, j] for j, c in enumerate(self.columns())}
 
     def cost_s(self) -> float:
@@ -308,6 +312,7 @@ class TimeDomain(Quantity):
     """A simulated run from a shimmy-angle disturbance over a runway with a speed schedule."""
 
     name = 'time_domain'
+    needs_batch_kernels = True
     description = ('time-domain run (RK4) on a runway with a speed schedule: peak psi, '
                    'RMS lateral force, settled amplitude')
     KEYS = ('duration_s', 'dt_s', 'disturbance_rad', 'settle_window_s', 'speed', 'runway')
@@ -488,6 +493,7 @@ class LimitCycleAmplitude(Quantity):
     """
 
     name = 'limit_cycle_amplitude'
+    needs_batch_kernels = True
     description = 'shimmy limit cycle at a speed (continuation from the Hopf point, shooting)'
     uses_critical = True
     #: The branch is continued to this factor times max(speed, V_c), plus 0.5 m/s.

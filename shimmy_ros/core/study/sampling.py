@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence, Tuple
 import numpy as np
 from scipy.special import ndtr, ndtri
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.study import options as opt
 from shimmy_ros.core.study.options import SpecError
@@ -33,16 +34,6 @@ MAX_AXIS_VALUES = 100_000
 #: Most varied parameters of a study.
 MAX_VARIED = 64
 
-#: (lower, upper, lower open, upper open) of each constraint of the gear parameters.
-_INTERVALS = {
-    gear.POSITIVE: (0.0, math.inf, True, True),
-    gear.NON_NEGATIVE: (0.0, math.inf, False, True),
-    gear.NON_POSITIVE: (-math.inf, 0.0, True, False),
-    gear.FRACTION: (0.0, 1.0, True, False),
-    gear.RAKE: (0.0, math.pi / 2.0, False, True),
-    gear.FINITE: (-math.inf, math.inf, True, True),
-}
-
 
 def stream(seed: int, index: int, purpose: int) -> np.random.Generator:
     """The random stream of one sample for one purpose (depends on nothing else)."""
@@ -50,10 +41,12 @@ def stream(seed: int, index: int, purpose: int) -> np.random.Generator:
         np.random.SeedSequence(int(seed), spawn_key=(int(index), int(purpose)))))
 
 
-def valid_interval(name: str) -> Tuple[float, float, bool, bool]:
-    """(lower, upper, lower open, upper open): the values a gear parameter may take."""
-    constraint = gear.field_info(name)['constraint']
-    return _INTERVALS.get(constraint, (-math.inf, math.inf, True, True))
+def valid_interval(name: str, plant=None) -> Tuple[float, float, bool, bool]:
+    """(lower, upper, lower open, upper open): the values a gear parameter may take.
+
+    ``plant``: the study's plant (:mod:`shimmy_ros.core.plants`; None: the default one).
+    """
+    return (plant or plants.get(plants.DEFAULT_PLANT)).interval(name)
 
 
 def in_interval(value: float, interval: Tuple[float, float, bool, bool]) -> bool:
@@ -72,9 +65,10 @@ def describe_interval(interval: Tuple[float, float, bool, bool]) -> str:
 
 def check_variable(name: Any, base: gear.GearParameters, where: str) -> str:
     """Check that ``name`` is a numeric gear parameter that a study may vary."""
-    if name not in gear.field_names():
+    known = plants.plant_of(base).parameters()
+    if not isinstance(name, str) or name not in known:
         raise SpecError(where, f'unknown gear parameter {opt.brief(name)} (known: '
-                               f'{", ".join(gear.field_names())})')
+                               f'{", ".join(known)})')
     value = getattr(base, name)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SpecError(where, f'gear parameter {opt.brief(name)} is not numeric (its value is '
@@ -100,7 +94,7 @@ class GridAxis:
         """
         check_variable(name, base, where)
         entry = opt.mapping(entry, where, ('min', 'max', 'count', 'spacing', 'values'))
-        interval = valid_interval(name)
+        interval = valid_interval(name, plants.plant_of(base))
         if 'values' in entry:
             extra = [k for k in ('min', 'max', 'count', 'spacing') if k in entry]
             if extra:
@@ -178,7 +172,7 @@ class Distribution:
             tol = opt.number(entry, 'tolerance', where, minimum=0.0)
         else:
             tol = opt.number(entry, 'tolerance_rel', where, minimum=0.0) * abs(mean)
-        lo, hi, lo_open, hi_open = valid_interval(name)
+        lo, hi, lo_open, hi_open = valid_interval(name, plants.plant_of(base))
         if 'min' in entry:
             user_lo = opt.number(entry, 'min', where)
             if user_lo > lo or (user_lo == lo and not lo_open):

@@ -35,9 +35,9 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.analysis import stability
 from shimmy_ros.core.errors import brief, ParameterError
-from shimmy_ros.core.physics import model
 from shimmy_ros.core.physics import parameters as gear
 from shimmy_ros.core.study import options as opt
 from shimmy_ros.core.study import quantities as qty
@@ -81,6 +81,11 @@ class StudySpec:
     cluster: Optional[Mapping[str, Any]] = None   # where it may run: not in the digest
 
     @property
+    def plant(self):
+        """The plant of the study (the base gear's ``model``; default dsj2023)."""
+        return plants.plant_of(self.base)
+
+    @property
     def varied(self) -> List[str]:
         """Names of the varied gear parameters, in specification order."""
         items = self.axes if self.kind == GRID else self.distributions
@@ -98,9 +103,10 @@ class StudySpec:
     def columns(self) -> List[qty.Column]:
         """Every result column: sample index, varied values, then each quantity's columns."""
         cols = [qty.Column('sample_index', 'int64', '-', 'index of the sample in the study')]
+        declared = self.plant.parameters()
         for name in self.varied:
-            info = gear.field_info(name)
-            cols.append(qty.Column(name, 'float64', info['unit'], info['description']))
+            cols.append(qty.Column(name, 'float64', declared[name].unit,
+                                   declared[name].description))
         for q in self.quantities:
             cols.extend(q.columns())
         return cols
@@ -121,14 +127,15 @@ class StudySpec:
                 params.append(self.base.replace(**dict(zip(names, sample))))
             except ParameterError as exc:
                 raise ParameterError(f'sample {start + row}: {exc}') from None
-        coefs = np.array([model.pack(p) for p in params]).reshape(-1, model.N_COEFS)
+        plant = self.plant
+        coefs = np.array([plant.coefficients_of(p) for p in params]).reshape(len(params), -1)
         for row in range(coefs.shape[0]):
-            if not _analysable(coefs[row], self.speed_range_m_s):
+            if not plant.analysable(coefs[row], self.speed_range_m_s):
                 raise ParameterError(
                     f'sample {start + row} ({_sample_text(names, values[row])}): the gear '
                     f'cannot be analysed: its linearised model is not finite')
         return qty.Chunk(start, params, coefs, self.seed, self.speed_range_m_s,
-                         self.grid_step_m_s, values)
+                         self.grid_step_m_s, values, plant)
 
     def cost_s(self) -> float:
         """Estimated computing time per sample, s."""
@@ -139,15 +146,6 @@ class StudySpec:
         """Digest of the normalised specification: equal digests, equal results."""
         text = json.dumps(self.normalized, sort_keys=True, separators=(',', ':'))
         return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _analysable(coefs: np.ndarray, speed_range_m_s: Tuple[float, float]) -> bool:
-    """True when the packed set and its Jacobian over the speed range are finite."""
-    if not np.all(np.isfinite(coefs)):
-        return False
-    with np.errstate(all='ignore'):
-        return all(np.all(np.isfinite(model.jacobian(float(v), coefs)))
-                   for v in (0.0, speed_range_m_s[1]))
 
 
 def _sample_text(names: Sequence[str], values: np.ndarray) -> str:
@@ -184,8 +182,8 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
         raise SpecError('name', f'must be a name of 1-{MAX_NAME_CHARS} letters, digits, '
                                 f"'.', '_' or '-' (not starting with '.' or '-'), got "
                                 f'{opt.brief(name)}')
-    base_values, base_file = _base(data.get('base'), base_dir)
-    fixed, base = _fixed(data.get('set', {}), base_values)
+    plant, base_values, base_file = _base(data.get('base'), base_dir)
+    fixed, base = _fixed(data.get('set', {}), base_values, plant)
     has_grid, has_mc = GRID in data, MONTE_CARLO in data
     if has_grid == has_mc:
         raise SpecError(GRID if has_grid else '', 'give exactly one of grid and monte_carlo'
@@ -216,6 +214,12 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
     if 'quantities' not in data:
         raise SpecError('quantities', f'missing (a list from: {", ".join(qty.QUANTITIES)})')
     quantities = tuple(qty.parse(data['quantities']))
+    for i, q in enumerate(quantities):
+        if q.needs_batch_kernels and not plant.batch_kernels:
+            raise SpecError(opt.join('quantities', i), f'{q.name} is computed by the compiled '
+                            f'batch kernels of the dsj2023 model; plant {plant.name!r} has the '
+                            f'linear quantities (critical_velocity, onset_mode, '
+                            f'spectral_abscissa)')
     speed_range = opt.numbers(data, 'speed_range_m_s', '',
                               list(stability.DEFAULT_SPEED_RANGE_M_S), minimum=0.0,
                               exclusive=True)
@@ -231,7 +235,10 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
     ref = data.get('reference_speed_m_s')
     if ref is not None:
         ref = opt.number(data, 'reference_speed_m_s', '', minimum=0.0, exclusive=True)
-    elasticities = opt.boolean(data, 'elasticities', '', True)
+    elasticities = opt.boolean(data, 'elasticities', '', plant.batch_kernels)
+    if elasticities and not plant.batch_kernels:
+        raise SpecError('elasticities', f'are computed by the compiled kernels of the dsj2023 '
+                                        f'model, not for plant {plant.name!r}: set false')
     cluster = data.get('cluster')
     if cluster is not None:
         from shimmy_ros.core.study import clusters
@@ -252,33 +259,45 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
                      elasticities, normalized, base_file, cluster)
 
 
-def _base(entry: Any, base_dir: Path) -> Tuple[Dict[str, Any], Optional[str]]:
-    """The base gear values: a file (relative to the spec), inline values, or the default."""
+def _base(entry: Any, base_dir: Path) -> Tuple[Any, Dict[str, Any], Optional[str]]:
+    """(plant, base gear values, file): a file (relative to the spec), a mapping, the default.
+
+    A file's or a mapping's ``model`` key names the plant (:mod:`shimmy_ros.core.plants`);
+    the values of a plant other than the default keep it, so the normalised spec names it.
+    """
     try:
         if entry is None:
             path = gear.default_parameter_file()
-            return gear.load_parameters(path).to_dict(), str(path)
-        if isinstance(entry, str):
+            plant, values = plants.load_file(path)
+        elif isinstance(entry, str):
             path = Path(entry) if Path(entry).is_absolute() else base_dir / entry
-            return gear.load_parameters(path).to_dict(), str(path)
-        if isinstance(entry, Mapping):
-            return gear.from_mapping(entry, source='base').to_dict(), None
+            plant, values = plants.load_file(path)
+        elif isinstance(entry, Mapping):
+            path = None
+            values = dict(entry)
+            plant = plants.get(values.pop(plants.MODEL_KEY, plants.DEFAULT_PLANT))
+            values = plant.validate(values, 'base')
+        else:
+            raise SpecError('base', f'must be a gear parameter file or a mapping of gear '
+                                    f'parameters, got {opt.brief(entry)}')
     except ParameterError as exc:
         raise SpecError('base', str(exc)) from None
-    raise SpecError('base', f'must be a gear parameter file or a mapping of gear parameters, '
-                            f'got {opt.brief(entry)}')
+    if plant.name != plants.DEFAULT_PLANT:
+        values = dict({plants.MODEL_KEY: plant.name}, **values)
+    return plant, values, None if path is None else str(path)
 
 
-def _fixed(entry: Any, base_values: Dict[str, Any]) -> Tuple[Dict[str, Any], gear.GearParameters]:
+def _fixed(entry: Any, base_values: Dict[str, Any], plant) -> Tuple[Dict[str, Any], Any]:
     entry = opt.mapping(entry, 'set')
-    base = gear.from_mapping(base_values, source='base')
+    values = {k: v for k, v in base_values.items() if k != plants.MODEL_KEY}
+    base = plant.gear(values)
+    known = plant.parameters()
     changes = {}
     for name, value in entry.items():
         key = opt.join('set', name)
-        if name not in gear.field_names():
-            raise SpecError(key, f'unknown gear parameter (known: '
-                                 f'{", ".join(gear.field_names())})')
-        current = getattr(base, name)
+        if name not in known:
+            raise SpecError(key, f'unknown gear parameter (known: {", ".join(known)})')
+        current = values[name]
         if (isinstance(value, int) and not isinstance(value, bool)
                 and isinstance(current, float)):
             value = float(value)
