@@ -15,6 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from conftest import REPO
+from rosutil import set_parameter
 from shimmy_ros.core.formats import mcap_io
 from shimmy_ros.core.plants import base, get, thota2009, towed_wheel
 from shimmy_ros.tools import report_cli, resimulate_cli, simulate_cli, study_cli
@@ -138,13 +139,22 @@ def test_node_runs_a_non_default_plant_over_dds(run):
                       'velocity.constant_m_s:=8.0', 'model_step_s:=0.001')
     states = probe.subscribe('gear_states')
     probe.subscribe('diagnostics')
-    probe.spin_until(lambda: len(states) >= 50, what='50 gear_states')
+    probe.spin_until(lambda: len(states) >= 50, timeout=90.0,    # (a cold start compiles)
+                     what='50 gear_states')
     for _, m in states:
         assert m['name'] == JOINTS['somieski1997']
         assert all(math.isfinite(x) for x in m['position'] + m['velocity'])
     status = probe.wait_diagnostics(lambda v: v.get('critical_velocity_m_s') not in
                                     (None, 'pending'), 'critical velocity')
     assert 5.0 < float(status['critical_velocity_m_s']) < 20.0    # 11.07 m/s linearised
+    # the plant's own parameters are the node's gear.* ones, checked by the plant
+    assert set_parameter(probe, 'gear.torsional_damping_nm_s_per_rad', 60.0).successful
+    refused = set_parameter(probe, 'gear.relaxation_length_m', -0.3)
+    assert not refused.successful and 'relaxation_length_m' in refused.reason
+    assert not set_parameter(probe, 'gear.bending_inertia_kg_m2', 1.0).successful  # not its
+    count = len(states)
+    probe.spin_until(lambda: len(states) >= count + 20, what='states after the changes')
+    assert all(math.isfinite(x) for _, m in states for x in m['position'] + m['velocity'])
     assert node.stop(signal.SIGINT) == 0
 
 

@@ -151,8 +151,19 @@ def _steps(gear_file: Optional[Path] = None) -> List[Tuple[str, Callable[[], Non
 
     def offline():
         integrate.simulate_response(params, 10.0, 0.01)
+
+    def plant_models():
+        import numpy as np
+        from shimmy_ros.core import plants
+        for name in plants.names():          # every plant's compiled functions, once
+            plant = plants.get(name)
+            c = plant.pack(plant.defaults())
+            x = np.zeros(plant.n_states)
+            plant.rhs(x, 10.0, c)
+            plant.jacobian(x, 10.0, c)
+            plant.wrench(x, 10.0, c)
     return [('period step', period), ('stability analysis', analysis),
-            ('offline integrator', offline)]
+            ('offline integrator', offline), ('plant models', plant_models)]
 
 
 def compile_all(report: Callable[[str], None] = lambda line: None,
@@ -180,7 +191,7 @@ def main(argv=None) -> int:
     parser.add_argument('--quiet', action='store_true', help='print nothing')
     parser.add_argument('--skip', nargs='*', default=(), metavar='WHAT',
                         help="leave these out ('period step', 'stability analysis', "
-                             "'offline integrator')")
+                             "'offline integrator', 'plant models')")
     parser.add_argument('--gear-file', type=Path, help='gear parameters to compile with')
     parser.add_argument('--ship', action='store_true',
                         help='compile into the package (shimmy_ros/_compiled), readable by '
