@@ -97,8 +97,11 @@ def test_towed_wheel_decays_below_and_grows_above_its_closed_form_boundary(tmp_p
 
 
 def test_a_plant_run_resimulates_byte_for_byte(tmp_path):
-    code, path = _simulate(tmp_path, 'thota2009', 25.0, 0.5)
+    code, path = _simulate(tmp_path, 'thota2009', 25.0, 0.5, '--set',
+                           'torsional_damping_nm_s_per_rad=80')
     assert code == 0
+    recorded = mcap_io.read_run(path).run_metadata['gear_parameters']
+    assert recorded['torsional_damping_nm_s_per_rad'] == 80.0
     again = tmp_path / 'again.mcap'
     assert resimulate_cli.main([str(path), '-o', str(again), '--quiet']) == 0
     first, second = mcap_io.read_run(path), mcap_io.read_run(again)
@@ -118,6 +121,7 @@ def test_report_reads_a_plant_run_and_refuses_one_without_a_speed(tmp_path, caps
 @pytest.mark.parametrize('extra, words', [
     (('--runway', 'bump:0.02:1:5'), 'runway must be flat'),
     (('--damper-gain', '2'), 'has no rig'),
+    (('--set', 'aircraft_mass_kg=1300'), "unknown parameter 'aircraft_mass_kg'"),   # dsj2023's
 ])
 def test_what_a_plant_has_no_input_for_is_refused(tmp_path, capsys, extra, words):
     code, path = _simulate(tmp_path, 'thota2009', 10.0, 0.1, *extra)

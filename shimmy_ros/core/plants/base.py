@@ -370,6 +370,10 @@ class Plant:
         """The gear of a run file's ``gear_parameters`` (without ``model``)."""
         return self.gear(self.validate(values, where))
 
+    def file_form(self, values: Mapping[str, Any]) -> Dict[str, Any]:
+        """Values as a gear file (or a run file's gear_parameters) has them: model first."""
+        return dict({'model': self.name}, **values)
+
     def joint_names(self) -> Tuple[str, ...]:
         """The ``gear_states`` joint names, in message order."""
         return tuple(j.name for j in self.gear_states) + (
@@ -415,8 +419,8 @@ class PlantGear:
         self.coefficients = plant.pack_checked(self.values)
 
     def to_dict(self) -> Dict[str, Any]:
-        """``{'model': name, **values}``."""
-        return dict({'model': self.plant.name}, **self.values)
+        """``{'model': name, **values}`` (:meth:`Plant.file_form`)."""
+        return self.plant.file_form(self.values)
 
     def replace(self, **changes: Any) -> 'PlantGear':
         """A copy with ``changes`` applied (validated)."""

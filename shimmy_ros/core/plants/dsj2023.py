@@ -157,6 +157,10 @@ class Dsj2023(Plant):
         return GearSession(params, schedule, profile, dt_s, steps_per_period,
                            initial_disturbance_rad)
 
+    def file_form(self, values):
+        """The values alone: the form this plant's files have always had (no ``model``)."""
+        return dict(values)
+
     def override(self, params, overrides):
         """:func:`parameters.apply_overrides` (switches, choices and numbers)."""
         return gear.apply_overrides(params, overrides)

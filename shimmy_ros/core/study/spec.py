@@ -263,7 +263,8 @@ def _base(entry: Any, base_dir: Path) -> Tuple[Any, Dict[str, Any], Optional[str
     """(plant, base gear values, file): a file (relative to the spec), a mapping, the default.
 
     A file's or a mapping's ``model`` key names the plant (:mod:`shimmy_ros.core.plants`);
-    the values of a plant other than the default keep it, so the normalised spec names it.
+    the values are in the plant's file form (:meth:`Plant.file_form`), so the normalised
+    spec names it.
     """
     try:
         if entry is None:
@@ -282,9 +283,7 @@ def _base(entry: Any, base_dir: Path) -> Tuple[Any, Dict[str, Any], Optional[str
                                     f'parameters, got {opt.brief(entry)}')
     except ParameterError as exc:
         raise SpecError('base', str(exc)) from None
-    if plant.name != plants.DEFAULT_PLANT:
-        values = dict({plants.MODEL_KEY: plant.name}, **values)
-    return plant, values, None if path is None else str(path)
+    return plant, plant.file_form(values), None if path is None else str(path)
 
 
 def _fixed(entry: Any, base_values: Dict[str, Any], plant) -> Tuple[Dict[str, Any], Any]:
