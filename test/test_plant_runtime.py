@@ -189,3 +189,14 @@ def test_study_of_the_towed_wheel_finds_its_closed_form_boundary(tmp_path):
 def test_study_of_a_plant_refuses_what_only_the_default_model_computes(tmp_path, capsys):
     assert _study(tmp_path, '[{limit_cycle_amplitude: {speed_m_s: 20.0}}]') == 2
     assert 'batch kernels' in capsys.readouterr().err
+
+
+def test_the_docs_table_lists_each_plants_joints():
+    """docs/plants_and_charts.md's table row of each plant names the joints its runs carry."""
+    text = (REPO / 'docs' / 'plants_and_charts.md').read_text(encoding='utf-8')
+    rows = {line.split('|')[1].strip(' `'): line.split('|')[3] for line in text.splitlines()
+            if line.startswith('| `')}
+    every = ('psi', 'delta', 'z_t', 'z_s', 'lambda', 'wheel')
+    for name, joints in dict(JOINTS, dsj2023=list(every)).items():
+        assert get(name).joint_names() == tuple(joints)
+        assert [j for j in every if j in rows[name]] == joints

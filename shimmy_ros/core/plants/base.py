@@ -143,8 +143,6 @@ class Plant:
     wheel_radius: Optional[str] = None
     #: |x[i]| beyond which the state has left the model's range (the run diverged).
     runaway_limits: Tuple[Tuple[int, float], ...] = ()
-    #: One line per message field the plant carries (docs/plants_and_charts.md).
-    message_notes: Tuple[str, ...] = ()
     #: True when the study's compiled batch kernels (time-domain runs, limit cycles,
     #: elasticities) exist for the plant; otherwise a study computes the linear quantities.
     batch_kernels = False
@@ -252,7 +250,7 @@ class Plant:
         return finite_difference_jacobian(self.rhs, x, v, c)
 
     def wrench(self, x: np.ndarray, v: float, c: np.ndarray) -> np.ndarray:
-        """(force.y, force.z, torque.z) of ``tire_wrench`` at (x, v): see message_notes."""
+        """(force.y, force.z, torque.z) of ``tire_wrench`` at (x, v) (see the docs)."""
         return self.compiled_wrench(np.asarray(x, dtype=float), float(v), c)
 
     # ------------------------------------------------------------------ runs

@@ -90,10 +90,6 @@ class Dsj2023(Plant):
                    Joint('lambda', int(State.ALPHA), None, 'relaxation_length_m'))
     wheel_radius = 'wheel_radius_m'
     runaway_limits = tuple((int(k), v) for k, v in model.RUNAWAY_LIMITS.items())
-    message_notes = ('gear_states: psi, delta (rad), z_t, z_s, lambda = sigma alpha (m), '
-                     'wheel (s / R, rad)',
-                     'tire_wrench: force.y = F_R (eq 10), force.z = F_v (eq 11), torque.z = '
-                     'F_v A tau - F_R (R tau + e)')
 
     def parameters(self) -> Dict[str, Parameter]:
         """GearParameters fields with the shipped values and their file comments."""

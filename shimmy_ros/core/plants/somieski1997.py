@@ -125,10 +125,6 @@ class Somieski1997(Plant):
     compiled_wrench = staticmethod(_wrench)
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2))
     runaway_limits = ((0, math.pi / 2.0), (2, 1.0))
-    message_notes = ('gear_states: psi (rad), lambda (m, its rate from the tire equation); '
-                     'no delta, z_t, z_s, wheel (no bending, constant load, no wheel radius)',
-                     'tire_wrench: force.y = F_y, force.z = 0 (constant F_z), '
-                     'torque.z = M_z - e F_y')
 
     def mode_weights(self, values):
         """One mode family: torsional."""

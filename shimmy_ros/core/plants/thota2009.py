@@ -147,10 +147,6 @@ class Thota2009(Plant):
     gear_states = (Joint('psi', 0, 1), Joint('delta', 2, 3), Joint('lambda', 4))
     wheel_radius = 'wheel_radius_m'
     runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 4.0), (4, 1.0))
-    message_notes = ('gear_states: psi, delta (rad), lambda (m, its rate from the tire '
-                     'equation), wheel (s / R, rad); no z_t, z_s (the load is constant)',
-                     'tire_wrench: force.y = F_y, force.z = 0 (constant F_z: no dynamic '
-                     'load), torque.z = M_z - e_eff F_y')
 
     def mode_weights(self, values):
         """Torsional (psi, sqrt I_z) and lateral (delta, sqrt I_x)."""

@@ -114,10 +114,6 @@ class TowedWheel(Plant):
     compiled_wrench = staticmethod(_wrench)
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2, None, 'relaxation_length_m'))
     runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 2.0))
-    message_notes = ('gear_states: psi (rad), lambda = sigma alpha (m, rate sigma '
-                     'alpha_dot); no delta, z_t, z_s, wheel',
-                     'tire_wrench: force.y = F_y, force.z = 0 (no vertical dynamics), '
-                     'torque.z = -(e + C_M / C_F) F_y')
 
     def mode_weights(self, values):
         """One mode family: the shimmy (psi)."""
