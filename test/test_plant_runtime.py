@@ -149,7 +149,8 @@ def test_node_runs_a_non_default_plant_over_dds(run):
         assert m['name'] == JOINTS['somieski1997']
         assert all(math.isfinite(x) for x in m['position'] + m['velocity'])
     status = probe.wait_diagnostics(lambda v: v.get('critical_velocity_m_s') not in
-                                    (None, 'pending'), 'critical velocity')
+                                    (None, 'pending'), 'critical velocity',
+                                    timeout=120.0)     # (a cold start compiles the analysis)
     assert 5.0 < float(status['critical_velocity_m_s']) < 20.0    # 11.07 m/s linearised
     # the plant's own parameters are the node's gear.* ones, checked by the plant
     assert set_parameter(probe, 'gear.torsional_damping_nm_s_per_rad', 60.0).successful

@@ -40,7 +40,7 @@ class BackgroundAnalysis:
                       f'simulation runs meanwhile and diagnostics report it when it is ready')
         self._compiler = subprocess.Popen(
             [sys.executable, '-m', 'shimmy_ros.core.precompile', '--quiet', '--skip',
-             'period step', 'offline integrator'],
+             'period step', 'offline integrator', 'plant models'],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
     def _start_thread(self) -> None:
