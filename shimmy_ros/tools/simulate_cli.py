@@ -9,6 +9,7 @@ import functools
 from pathlib import Path
 import sys
 
+from shimmy_ros.core import plants
 from shimmy_ros.core.control.damper import (
     MAX_GAIN_NM_S_PER_RAD, MAX_TORQUE_LIMIT_NM, YawRateDamper)
 from shimmy_ros.core.errors import ShimmyError
@@ -17,13 +18,12 @@ from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.mcap_io import new_run_path, RunWriter
 from shimmy_ros.core.live.stream import TeeWriter
 from shimmy_ros.core.physics import runway
-from shimmy_ros.core.physics.parameters import (
-    apply_overrides, default_parameter_file, load_parameters)
+from shimmy_ros.core.physics.parameters import default_parameter_file
 from shimmy_ros.core.progress import Progress
 from shimmy_ros.core.run.closed_loop import LockstepLoop
 from shimmy_ros.core.run.replay import check_setting, offline_topics, run_metadata, RunEngine
 from shimmy_ros.core.run.scenario import load_scenario
-from shimmy_ros.core.run.session import GearSession, SpeedSchedule
+from shimmy_ros.core.run.session import SpeedSchedule
 from shimmy_ros.core.run.settings import defaults, NODE_PARAMS
 from shimmy_ros.core.text import plural
 from shimmy_ros.tools import live
@@ -100,7 +100,8 @@ def build_parser():
     """The command-line interface."""
     parser = Parser(prog=PROG, description=__doc__.split('\n\n')[0], epilog=EPILOG,
                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--params', type=Path, help='gear parameter YAML (default: shipped set)')
+    parser.add_argument('--params', type=Path, help='gear parameter YAML (default: shipped set; '
+                        'its model: key names the plant)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME=VALUE', help='override a gear parameter (repeatable)')
     speed = parser.add_mutually_exclusive_group()
@@ -205,9 +206,9 @@ def _simulate(args) -> int:
     if args.scenario is not None:
         scenario = load_scenario(args.scenario)
         node['scenario_file'] = str(args.scenario)
-    params = apply_overrides(load_parameters(gear_file), args.overrides)
-    session = GearSession(params, SpeedSchedule.from_settings(node), runway.from_settings(node),
-                          args.step, steps, args.disturbance)
+    plant, params = plants.load_gear(gear_file, args.overrides)    # (its model: key)
+    session = plant.new_session(params, SpeedSchedule.from_settings(node),
+                                runway.from_settings(node), args.step, steps, args.disturbance)
     session.configure_rig(node)
     session.set_scenario(scenario)
     loop = None

@@ -8,6 +8,7 @@ is the one the node and the tools use (bit for bit).
 """
 
 import functools
+import math
 import re
 from typing import Any, Dict, Mapping
 
@@ -15,8 +16,18 @@ import numpy as np
 
 from shimmy_ros.core.physics import model, parameters as gear
 from shimmy_ros.core.physics.model import State
-from shimmy_ros.core.plants.base import finite_difference_jacobian, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import (
+    finite_difference_jacobian, Joint, Parameter, Plant, Quantity)
 
+#: (lower, upper, lower open, upper open) of each constraint of the gear parameters.
+_INTERVALS = {
+    gear.POSITIVE: (0.0, math.inf, True, True),
+    gear.NON_NEGATIVE: (0.0, math.inf, False, True),
+    gear.NON_POSITIVE: (-math.inf, 0.0, True, False),
+    gear.FRACTION: (0.0, 1.0, True, False),
+    gear.RAKE: (0.0, math.pi / 2.0, False, True),
+    gear.FINITE: (-math.inf, math.inf, True, True),
+}
 _LINE = re.compile(r'^(\w+):\s*([^#]+?)\s*#\s*\[([^\]]*)\]\s*([^;]*);\s*(.*)$')
 _DESCRIPTIONS = {
     State.PSI: 'shimmy (yaw) angle about the strut axis',
@@ -70,6 +81,15 @@ class Dsj2023(Plant):
                    for s, u in zip(State, model.STATE_UNITS))
     joints = (('shimmy', int(State.PSI)), ('lateral_bending', int(State.DELTA)))
     amplitude_state = int(State.PSI)
+    # (what the compiled period step of core/run/stepper.py writes, declared for the docs
+    # and for readers: this plant's runs keep their own, bit-pinned path)
+    gear_states = (Joint('psi', int(State.PSI), int(State.PSI_DOT)),
+                   Joint('delta', int(State.DELTA), int(State.DELTA_DOT)),
+                   Joint('z_t', int(State.Z_T), int(State.Z_T_DOT)),
+                   Joint('z_s', int(State.Z_S), int(State.Z_S_DOT)),
+                   Joint('lambda', int(State.ALPHA), None, 'relaxation_length_m'))
+    wheel_radius = 'wheel_radius_m'
+    runaway_limits = tuple((int(k), v) for k, v in model.RUNAWAY_LIMITS.items())
 
     def parameters(self) -> Dict[str, Parameter]:
         """GearParameters fields with the shipped values and their file comments."""
@@ -121,6 +141,87 @@ class Dsj2023(Plant):
         if not np.any(x):
             return model.jacobian(float(v), c)
         return finite_difference_jacobian(self.rhs, x, v, c)
+
+    def gear(self, values):
+        """The validated :class:`GearParameters` (what GearSession and the analyses take)."""
+        return gear.from_mapping(values, 'dsj2023 parameters')
+
+    def new_session(self, params, schedule, profile, dt_s, steps_per_period,
+                    initial_disturbance_rad):
+        """The 5-DOF model's own :class:`~shimmy_ros.core.run.session.GearSession`."""
+        from shimmy_ros.core.run.session import GearSession
+        return GearSession(params, schedule, profile, dt_s, steps_per_period,
+                           initial_disturbance_rad)
+
+    def file_form(self, values):
+        """The values alone: the form this plant's files have always had (no ``model``)."""
+        return dict(values)
+
+    def override(self, params, overrides):
+        """:func:`parameters.apply_overrides` (switches, choices and numbers)."""
+        return gear.apply_overrides(params, overrides)
+
+    def describe_parameter(self, name):
+        """The line gear_sim has always declared (symbol, equations, constraint)."""
+        info = gear.field_info(name)
+        must = (f'one of: {", ".join(info["choices"])}' if info['choices']
+                else info['constraint'])
+        return (f'{info["description"]} [{info["unit"]}], symbol {info["symbol"]}, '
+                f'eq {info["equations"]}; must be {must}', info['accepted'])
+
+    def check_value(self, name, value):
+        """:func:`parameters.check_value`."""
+        gear.check_value(name, value)
+
+    @property
+    def label(self):
+        """The start-up line's words."""
+        return '5-DOF nose gear'
+
+    batch_kernels = True
+
+    def interval(self, name):
+        """The interval of the parameter's constraint (parameters.POSITIVE, ...)."""
+        return _INTERVALS.get(gear.field_info(name)['constraint'],
+                              (-math.inf, math.inf, True, True))
+
+    def coefficients_of(self, params):
+        """:func:`model.pack`."""
+        return model.pack(params)
+
+    def analysable(self, c, speed_range_m_s):
+        """The coefficients and the analytic Jacobian at 0 and the range's top are finite."""
+        if not np.all(np.isfinite(c)):
+            return False
+        with np.errstate(all='ignore'):
+            return all(np.all(np.isfinite(model.jacobian(float(v), c)))
+                       for v in (0.0, speed_range_m_s[1]))
+
+    def spectral_abscissae(self, coefficients, speeds_m_s):
+        """The compiled batch of :mod:`fast_stability`."""
+        from shimmy_ros.core.analysis import fast_stability
+        return fast_stability.spectral_abscissae(coefficients, speeds_m_s)
+
+    def critical_batch(self, coefficients, speed_range_m_s, grid_step_m_s, gears=None):
+        """The compiled batch of :mod:`fast_stability` (with its reference fallback)."""
+        from shimmy_ros.core.analysis import fast_stability
+        return fast_stability.critical_velocities(coefficients, speed_range_m_s, grid_step_m_s,
+                                                  params=gears)
+
+    def linear_analysis(self, params, settings):
+        """:class:`verdict.LinearAnalysis`, closed loop when the settings' controller closes it."""
+        from shimmy_ros.core.analysis import verdict
+        return verdict.LinearAnalysis(params, verdict.loop_from_settings(settings))
+
+    def from_recorded(self, values, where):
+        """:func:`parameters.from_recorded` (files from before tire_law included)."""
+        return gear.from_recorded(values, where)
+
+    def wrench(self, x, v, c):
+        """(F_R, F_v, strut-axis moment) of :func:`model.outputs` on a flat runway."""
+        y = model.outputs(np.asarray(x, dtype=float), 0.0, c)
+        return np.array([y[model.Output.LATERAL_FORCE], y[model.Output.VERTICAL_FORCE],
+                         y[model.Output.STRUT_MOMENT]])
 
     def mode_weights(self, values):
         """Torsional (psi, sqrt I_z), lateral (delta, sqrt I_x), vertical (z_t, sqrt M_u)."""
