@@ -122,6 +122,7 @@ def test_report_reads_a_plant_run_and_refuses_one_without_a_speed(tmp_path, caps
     (('--runway', 'bump:0.02:1:5'), 'runway must be flat'),
     (('--damper-gain', '2'), 'has no rig'),
     (('--set', 'aircraft_mass_kg=1300'), "unknown parameter 'aircraft_mass_kg'"),   # dsj2023's
+    (('--scenario', str(REPO / 'config' / 'scenario_runway.yaml')), 'takes no fault scenario'),
 ])
 def test_what_a_plant_has_no_input_for_is_refused(tmp_path, capsys, extra, words):
     code, path = _simulate(tmp_path, 'thota2009', 10.0, 0.1, *extra)

@@ -243,6 +243,8 @@ class PlantSession(GearSession):
         self._oscillation_cache = (None, None)
         self.linear = PlantLinearAnalysis(gear)
         self.rig = None
+        self.faults = None
+        self.fault_events: List[Dict[str, Any]] = []
         self.joint_names = plant.joint_names()
         nj = len(self.joint_names)
         self.message_slices = (slice(0, nj), slice(nj, 2 * nj), slice(2 * nj, 2 * nj + 3),
@@ -261,6 +263,12 @@ class PlantSession(GearSession):
     def plant(self):
         """The plant of the run."""
         return self.sim.plant
+
+    def set_scenario(self, scenario) -> None:
+        """None only: a fault scenario acts on the dsj2023 rig and runway these plants lack."""
+        if scenario is not None:
+            raise InputError(f'plant {self.plant.name!r} takes no fault scenario (its events '
+                             f'act on the dsj2023 actuator, sensors and runway elevation)')
 
     def set_loop(self, loop) -> None:
         """Only an open loop: these plants have no actuator."""
