@@ -29,6 +29,7 @@ import argparse
 import datetime
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 import re
@@ -95,7 +96,8 @@ PERIODIC = {'IPS': 2, 'ILP': 1, 'ISP': 2, 'ICP': [1, 11, 5, 6], 'NTST': 40, 'NMX
             'DS': 0.05, 'DSMAX': 1.0}
 #: AUTO's type codes in the b-file
 TYPES = {1: 'BP', 2: 'LP', 3: 'HB', 4: 'RG', -4: 'UZ', 5: 'LP', 6: 'BP', 7: 'PD', 8: 'TR',
-         9: 'EP', -9: 'MX'}
+         9: 'EP', -9: 'MX', -1: 'BT', -2: 'CP', -3: 'ZH', -32: 'GH', -33: 'HH', -31: 'BT',
+         -23: 'ZH'}
 
 
 def auto_dir() -> Path:
@@ -131,9 +133,9 @@ def _format(value) -> str:
     return str(value)
 
 
-def constants_text(values: dict) -> str:
+def constants_text(values: dict, equations: str = 'dsj2023') -> str:
     """An AUTO-07p constants file (keyword form) with these values."""
-    lines = ["e = 'dsj2023'"] + [f'{key} = {_format(val)}' for key, val in values.items()]
+    lines = [f"e = '{equations}'"] + [f'{key} = {_format(val)}' for key, val in values.items()]
     return '\n'.join(lines) + '\n'
 
 
@@ -180,21 +182,24 @@ def _read_b(path: Path):
         br, pt, ty, lab = (int(p) for p in parts[:4])
         vals = [float(p) for p in parts[4:]]
         row = dict(zip(names, vals))
-        row.update(branch=abs(br), point=abs(pt), type=TYPES.get(ty, str(ty)), label=lab,
+        # on a two-parameter Hopf curve AUTO writes 30 + the type (-32 GH, -33 HH, 34 RG)
+        name = TYPES.get(ty) or TYPES.get(int(math.copysign(abs(ty) % 10, ty)), str(ty))
+        row.update(branch=abs(br), point=abs(pt), type=name, label=lab,
                    stable=pt < 0)
         rows.append(row)
     return rows
 
 
-def _link(build: Path) -> Path:
-    shutil.copy(EQUATIONS, build / 'dsj2023.f90')
+def _link(build: Path, equations: Path = EQUATIONS) -> Path:
+    stem = equations.stem
+    shutil.copy(equations, build / equations.name)
     flags = ['-O2', '-std=legacy', '-fopenmp']
-    subprocess.run(['gfortran', *flags, '-c', 'dsj2023.f90', '-o', 'dsj2023.o'], cwd=build,
+    subprocess.run(['gfortran', *flags, '-c', equations.name, '-o', f'{stem}.o'], cwd=build,
                    check=True, capture_output=True)
     objs = sorted(str(p) for p in (auto_dir() / 'lib').glob('*.o'))
-    subprocess.run(['gfortran', '-fopenmp', 'dsj2023.o', *objs, '-o', 'dsj2023.exe'],
+    subprocess.run(['gfortran', '-fopenmp', f'{stem}.o', *objs, '-o', f'{stem}.exe'],
                    cwd=build, check=True, capture_output=True)
-    return build / 'dsj2023.exe'
+    return build / f'{stem}.exe'
 
 
 def _run(exe: Path, work: Path, constants: str, restart: Path = None):
@@ -292,18 +297,233 @@ def run_all(cases=None, gear_file: Path = GEAR_FILE) -> dict:
     }
 
 
+# --------------------------------------------------------------------------- the other plants
+
+#: The other plants (issue 22): each with its own equation file auto/<plant>/<plant>.f90,
+#: the plant's shipped values in PAR(15), PAR(16), ... (in the order of the plant's
+#: parameters), the range of straight rolling continued in speed, which Hopf point (index in
+#: speed order) starts the periodic branch, the speeds the orbits are reported at, and the
+#: chart parameter of the two-parameter Hopf continuation with its box.
+PLANTS = {
+    'towed_wheel': {
+        'speed_range_m_s': (1.0, 300.0), 'hopf_index': 0,
+        'speeds_m_s': [5.0, 10.0, 20.0, 50.0, 100.0, 200.0],
+        'chart': {'parameter': 'torsional_stiffness_nm_per_rad', 'range': (2000.0, 30000.0),
+                  'speed_range_m_s': (0.5, 300.0)}},
+    'somieski1997': {
+        'speed_range_m_s': (1.0, 300.0), 'hopf_index': 0,
+        'speeds_m_s': [12.0, 15.0, 20.0, 30.0, 50.0, 100.0],
+        'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
+                  'speed_range_m_s': (0.5, 300.0)}},
+    'thota2009': {
+        'speed_range_m_s': (0.5, 200.0), 'hopf_index': 1,
+        'speeds_m_s': [10.0, 15.0, 20.0, 30.0, 40.0, 50.0],
+        'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
+                  'speed_range_m_s': (0.5, 200.0)}},
+}
+#: Two-parameter continuation of a Hopf point (ISW=2): codim-2 points detected (ISP=2),
+#: steps up to 1 % of the parameter's range (AUTO's arclength is in raw units, (V, p)).
+HOPF_CURVE = {'IPS': 1, 'ISW': 2, 'ILP': 0, 'ISP': 2, 'NTST': 20, 'NMX': 500}
+
+
+def plant_dir(plant: str) -> Path:
+    """auto/<plant>/."""
+    return REPO / 'auto' / plant
+
+
+def plant_equations(plant: str) -> Path:
+    """auto/<plant>/<plant>.f90."""
+    return plant_dir(plant) / f'{plant}.f90'
+
+
+def plant_output(plant: str) -> Path:
+    """auto/<plant>/auto_output.json."""
+    return plant_dir(plant) / 'auto_output.json'
+
+
+def plant_values(plant: str) -> dict:
+    """The plant's shipped values, {name: value}, in the order of its parameters."""
+    sys.path.insert(0, str(REPO))
+    from shimmy_ros.core.plants import get
+    return {k: float(v) for k, v in get(plant).defaults().items()}
+
+
+def values_sha256(values: dict) -> str:
+    """SHA-256 of the values as sorted JSON (the provenance of an output)."""
+    return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+
+
+def plant_constants(plant: str, values: dict = None):
+    """(equilibrium, periodic, Hopf-curve) constants of a plant, as dicts (IRS unset)."""
+    spec = PLANTS[plant]
+    values = plant_values(plant) if values is None else values
+    names = list(values)
+    lo, hi = spec['speed_range_m_s']
+    par = {1: float(lo)}
+    for i, key in enumerate(names):
+        par[FIRST_GEAR_PAR + i] = float(values[key])
+    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5}[plant]
+    common = dict(COMMON, NDIM=ndim, NPAR=FIRST_GEAR_PAR + len(names))
+    eq = dict(common, **EQUILIBRIUM, PAR=par)
+    eq['UZSTOP'] = {1: float(hi)}
+    eq['DS'] = 0.02
+    po = dict(common, **PERIODIC, IRS=0, UZR={1: [float(v) for v in spec['speeds_m_s']]},
+              UZSTOP={1: [float(lo), float(hi)]})
+    po['NMX'] = 600
+    chart = spec['chart']
+    index = FIRST_GEAR_PAR + names.index(chart['parameter'])
+    (clo, chi), (vlo, vhi) = chart['range'], chart['speed_range_m_s']
+    hb = dict(common, **HOPF_CURVE, IRS=0, ICP=[1, index], DS=(chi - clo) / 2000.0,
+              DSMAX=(chi - clo) / 100.0, THL={11: 0.0},
+              UZSTOP={1: [float(vlo), float(vhi)], index: [float(clo), float(chi)]})
+    return eq, po, hb
+
+
+def _dedupe(points, keys=('speed_m_s', 'parameter')):
+    out = []
+    for p in points:
+        if not any(p['kind'] == o['kind'] and all(
+                abs(p[k] - o[k]) <= 1e-6 * (1.0 + abs(o[k])) for k in keys) for o in out):
+            out.append(p)
+    return out
+
+
+def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
+    """AUTO's results for one plant (JSON-ready), with the constants it ran with."""
+    values = plant_values(plant) if values is None else values
+    spec = PLANTS[plant]
+    names = list(values)
+    eq, po, hb = plant_constants(plant, values)
+    out = {'plant': plant}
+    eq_text = constants_text(eq, plant)
+    rows, t_eq = _run(exe, work, eq_text)
+    out['constants_equilibrium'] = eq_text
+    hopfs = [r for r in rows if r['type'] == 'HB']
+    out['hopf_points'] = [{'speed_m_s': r['PAR(1)'], 'label': r['label']} for r in hopfs]
+    shutil.copy(work / 'fort.8', work / 's.eq')
+    # the Hopf frequencies: AUTO's s-file of each HB point carries its period in PAR(11)
+    start = hopfs[spec['hopf_index']]
+    po['IRS'] = start['label']
+    po_text = constants_text({'IPS': 2, **{k: v for k, v in po.items() if k != 'IPS'}}, plant)
+    prow, t_po = _run(exe, work, po_text, restart=work / 's.eq')
+    out['constants_periodic'] = po_text
+    first = prow[0]
+    # a branch that ends at another Hopf point: AUTO reports an LP of zero amplitude there and
+    # turns back along the same orbits; the branch is kept up to that point
+    top = max(_amplitude(r) for r in prow)
+    ends = [i for i, r in enumerate(prow) if r['type'] == 'LP' and _amplitude(r) < 1e-4 * top]
+    if ends:
+        out['ends_at_hopf_m_s'] = prow[ends[0]]['PAR(1)']
+        prow = prow[:ends[0]]
+    out['hopf'] = {'speed_m_s': start['PAR(1)'], 'period_s': first['PERIOD'],
+                   'frequency_hz': 1.0 / first['PERIOD']}
+
+    def point(r):
+        return {'speed_m_s': r['PAR(1)'], 'psi_amplitude_rad': _amplitude(r),
+                'psi_max_rad': r['PAR(5)'], 'psi_min_rad': r['PAR(6)'],
+                'period_s': r['PERIOD'], 'frequency_hz': 1.0 / r['PERIOD'],
+                'stable': r['stable']}
+
+    out['folds'] = [point(r) for r in prow if r['type'] == 'LP']
+    out['torus'] = [point(r) for r in prow if r['type'] == 'TR']
+    out['period_doubling'] = [point(r) for r in prow if r['type'] == 'PD']
+    out['cycles'] = [point(r) for r in prow if r['type'] == 'UZ'
+                     and min(abs(r['PAR(1)'] - v) for v in spec['speeds_m_s']) < 1e-6]
+    out['branch_points'] = len(prow)
+    out['end_speed_m_s'] = prow[-1]['PAR(1)']
+    # the Hopf curve through the start point, both ways, with AUTO's codim-2 points
+    chart = spec['chart']
+    column = f'PAR({FIRST_GEAR_PAR + names.index(chart["parameter"])})'
+    hb['IRS'] = start['label']
+    curve, codim2, t_hb = [], [], [0.0, 0.0]
+    texts = []
+    for sign in (1.0, -1.0):
+        text = constants_text(dict(hb, DS=sign * hb['DS']), plant)
+        texts.append(text)
+        hrows, t = _run(exe, work, text, restart=work / 's.eq')
+        t_hb = [t_hb[0] + t[0], t_hb[1] + t[1]]
+        part = [{'speed_m_s': r['PAR(1)'], 'parameter': r[column],
+                 'frequency_hz': 1.0 / r['PAR(11)'] if r.get('PAR(11)') else None}
+                for r in hrows]
+        curve.append(part)
+        for r in hrows:
+            if r['type'] in ('GH', 'HH', 'ZH', 'BT') and r['point'] > 1:
+                codim2.append({'kind': r['type'], 'speed_m_s': r['PAR(1)'],
+                               'parameter': r[column]})
+    out['constants_hopf_curve'] = texts
+    out['hopf_curve'] = {'parameter': chart['parameter'], 'forward': curve[0],
+                         'backward': curve[1], 'points': len(curve[0]) + len(curve[1])}
+    out['codim2'] = _dedupe(codim2)
+    out['time_s'] = t_eq[0] + t_po[0]
+    out['cpu_s'] = t_eq[1] + t_po[1]
+    out['hopf_curve_time_s'] = t_hb[0]
+    out['hopf_curve_cpu_s'] = t_hb[1]
+    return out
+
+
+def run_plant_all(plant: str) -> dict:
+    """Compile the plant's equations and run it; the oracle's results with provenance."""
+    equations = plant_equations(plant)
+    values = plant_values(plant)
+    with tempfile.TemporaryDirectory(prefix='shimmy_auto_') as tmp:
+        work = Path(tmp)
+        exe = _link(work, equations)
+        result = run_plant(plant, exe, work, values)
+    return {
+        'provenance': {
+            'generator': 'scripts/run_auto.py',
+            'auto_version': auto_version(),
+            'gfortran': _command_output(['gfortran', '--version']).splitlines()[0]
+            if shutil.which('gfortran') else None,
+            'date_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(
+                timespec='seconds'),
+            'equations': str(equations.relative_to(REPO)),
+            'equations_sha256': hashlib.sha256(equations.read_bytes()).hexdigest(),
+            'values': values,
+            'values_sha256': values_sha256(values),
+            'amplitude': 'half peak-to-peak psi over the collocation mesh (GETP MAX/MIN)',
+        },
+        'result': result,
+    }
+
+
+def write_plant(plant: str, result: dict) -> None:
+    """Write auto/<plant>/auto_output.json and its constants files."""
+    plant_output(plant).write_text(json.dumps(result, indent=1) + '\n')
+    case = result['result']
+    d = plant_dir(plant)
+    (d / f'c.{plant}.eq').write_text(case['constants_equilibrium'])
+    (d / f'c.{plant}.po').write_text(case['constants_periodic'])
+    for i, text in enumerate(case['constants_hopf_curve']):
+        (d / f'c.{plant}.hb{i + 1}').write_text(text)
+
+
 def main(argv=None) -> int:
     """Entry point: run AUTO, print or write its results."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--write', action='store_true',
                         help=f'write {OUTPUT.relative_to(REPO)} and the constants files')
     parser.add_argument('--case', action='append', choices=sorted(CASES),
-                        help='run only this case (repeatable; default: all)')
+                        help='run only this dsj2023 case (repeatable; default: all)')
+    parser.add_argument('--plant', action='append', choices=['dsj2023', *sorted(PLANTS)],
+                        help='run only this plant (repeatable; default: all)')
     args = parser.parse_args(argv)
     if not available():
         print(f'run_auto: AUTO-07p (at {auto_dir()}) or gfortran is not installed: '
               'apt-get install -y auto-07p gfortran', file=sys.stderr)
         return 2
+    plants = args.plant or (['dsj2023'] if args.case else ['dsj2023', *PLANTS])
+    for plant in plants:
+        if plant == 'dsj2023':
+            continue
+        other = run_plant_all(plant)
+        if args.write:
+            write_plant(plant, other)
+            print(f'wrote {plant_output(plant).relative_to(REPO)}', file=sys.stderr)
+        else:
+            print(json.dumps(other, indent=1))
+    if 'dsj2023' not in plants:
+        return 0
     result = run_all(args.case)
     text = json.dumps(result, indent=1) + '\n'
     if args.write:

@@ -1,0 +1,182 @@
+"""The other plants against AUTO-07p: towed wheel, Somieski type, Thota et al. 2009.
+
+Each plant has its own AUTO equation file ``auto/<plant>/<plant>.f90`` written from its
+source's equations (sharing no code with ``shimmy_ros/core/plants/``); AUTO continues
+straight rolling in speed (its Hopf points), the periodic orbits from one Hopf point
+(collocation; the orbits at six listed speeds) and the Hopf curve through that point in
+(V, p), with the codimension-two points it detects on it (GH, HH). Where AUTO is installed
+this runs it live (``scripts/run_auto.py``); elsewhere it compares with the committed output
+``auto/<plant>/auto_output.json`` (``python scripts/run_auto.py --plant P --write``, with its
+provenance). ``SHIMMY_AUTO_ORACLE=committed`` forces the committed output.
+
+Ours: Hopf points and curves from ``continuation.hopf``, codim-2 points from
+``continuation.codim2``, limit cycles from ``continuation.cycles`` (shooting, RK4). Tolerances
+(issue 22): Hopf speed and frequency 0.1 %, cycle amplitudes 1 %, codim-2 points 1 %.
+"""
+
+import hashlib
+import importlib.util
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from shimmy_ros.core.analysis.continuation import cycles, hopf
+from shimmy_ros.core.plants import get
+
+HOPF_TOL = 1e-3
+AMPLITUDE_TOL = 1e-2
+CODIM2_TOL = 1e-2
+
+
+def _load_runner():
+    spec = importlib.util.spec_from_file_location('run_auto', REPO / 'scripts' / 'run_auto.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+RUNNER = _load_runner()
+PLANTS = sorted(RUNNER.PLANTS)
+_MODE = os.environ.get('SHIMMY_AUTO_ORACLE', 'live' if RUNNER.available() else 'committed')
+_ORACLE = {}
+_BRANCH = {}
+
+
+def _oracle(plant):
+    if plant not in _ORACLE:
+        if _MODE == 'live':
+            _ORACLE[plant] = RUNNER.run_plant_all(plant)
+        else:
+            _ORACLE[plant] = json.loads(RUNNER.plant_output(plant).read_text())
+    return _ORACLE[plant]
+
+
+def _rel(ours, theirs):
+    return abs(ours - theirs) / abs(theirs)
+
+
+def _system(plant, parameter=None):
+    p = get(plant)
+    return hopf.HopfSystem(p, p.defaults(), parameter or p.numeric_parameters()[0])
+
+
+def _branch(plant):
+    if plant not in _BRANCH:
+        p = get(plant)
+        auto = _oracle(plant)['result']
+        _BRANCH[plant] = cycles.continue_branch(p, p.defaults(), auto['hopf']['speed_m_s'],
+                                                RUNNER.PLANTS[plant]['speed_range_m_s'])
+    return _BRANCH[plant]
+
+
+@pytest.mark.parametrize('plant', PLANTS)
+def test_the_oracle_is_of_these_values_and_these_equations(plant):
+    data = _oracle(plant)
+    prov = data['provenance']
+    values = {k: float(v) for k, v in get(plant).defaults().items()}
+    assert prov['values'] == values and prov['values_sha256'] == RUNNER.values_sha256(values), \
+        f'{plant} values changed: python scripts/run_auto.py --plant {plant} --write'
+    eq = RUNNER.plant_equations(plant)
+    assert prov['equations_sha256'] == hashlib.sha256(eq.read_bytes()).hexdigest()
+    assert prov['auto_version'].startswith('AUTO-07p')
+    committed = json.loads(RUNNER.plant_output(plant).read_text())['result']
+    d = RUNNER.plant_dir(plant)
+    assert (d / f'c.{plant}.eq').read_text() == committed['constants_equilibrium']
+    assert (d / f'c.{plant}.po').read_text() == committed['constants_periodic']
+    for i, text in enumerate(committed['constants_hopf_curve']):
+        assert (d / f'c.{plant}.hb{i + 1}').read_text() == text
+    if _MODE == 'live':          # the committed output is what AUTO computes today
+        live = data['result']
+        assert live['hopf']['speed_m_s'] == pytest.approx(committed['hopf']['speed_m_s'],
+                                                          rel=1e-6)
+        assert [c['psi_amplitude_rad'] for c in live['cycles']] == pytest.approx(
+            [c['psi_amplitude_rad'] for c in committed['cycles']], rel=1e-5)
+
+
+@pytest.mark.parametrize('plant', PLANTS)
+def test_every_hopf_point_and_frequency_agrees_with_auto(plant):
+    auto = _oracle(plant)['result']
+    lo, hi = RUNNER.PLANTS[plant]['speed_range_m_s']
+    system = _system(plant)
+    p = float(system.values[system.parameter])
+    ours = sorted(((h.speed_m_s, h) for h in (system.describe(u) for u in hopf.seeds(
+        system, p, (lo, hi), 400))), key=lambda o: o[0])
+    assert len(ours) == len(auto['hopf_points'])
+    for (v, _), theirs in zip(ours, auto['hopf_points']):
+        assert _rel(v, theirs['speed_m_s']) <= HOPF_TOL
+    start = min(ours, key=lambda o: abs(o[0] - auto['hopf']['speed_m_s']))[1]
+    assert _rel(start.frequency_hz, auto['hopf']['frequency_hz']) <= HOPF_TOL
+    branch = _branch(plant)
+    assert _rel(branch.hopf_speed_m_s, auto['hopf']['speed_m_s']) <= HOPF_TOL
+    assert _rel(branch.hopf_frequency_hz, auto['hopf']['frequency_hz']) <= HOPF_TOL
+
+
+@pytest.mark.parametrize('plant', PLANTS)
+def test_cycle_amplitudes_agree_with_auto_at_six_speeds(plant):
+    auto = _oracle(plant)['result']
+    p = get(plant)
+    branch = _branch(plant)
+    listed = RUNNER.PLANTS[plant]['speeds_m_s']
+    theirs = auto['cycles']
+    assert sorted({round(c['speed_m_s'], 6) for c in theirs}) == sorted(listed)
+    ours = cycles.cycles_at(p, p.defaults(), branch, listed)
+    assert len(ours) == len(theirs)
+    for cyc in theirs:
+        mine = min((c for c in ours if abs(c.speed_m_s - cyc['speed_m_s']) < 1e-6),
+                   key=lambda c: abs(c.amplitude - cyc['psi_amplitude_rad']))
+        assert _rel(mine.amplitude, cyc['psi_amplitude_rad']) <= AMPLITUDE_TOL, \
+            (plant, cyc['speed_m_s'], mine.amplitude, cyc['psi_amplitude_rad'])
+        assert _rel(mine.frequency_hz, cyc['frequency_hz']) <= HOPF_TOL
+        assert mine.stable == cyc['stable'], (plant, cyc['speed_m_s'])
+    # the same folds and torus points (none on these branches) as AUTO
+    assert len(branch.folds) == len(auto['folds'])
+    assert not auto['torus'] and not auto['period_doubling']
+
+
+@pytest.mark.parametrize('plant', PLANTS)
+def test_the_hopf_curve_agrees_with_auto_along_its_length(plant):
+    # AUTO's two-parameter continuation of the Hopf point (ISW=2) in (V, p): at every tenth
+    # of its points, our Hopf point at AUTO's p near AUTO's V (not where p turns)
+    auto = _oracle(plant)['result']['hopf_curve']
+    system = _system(plant, auto['parameter'])
+    pts = [q for part in (auto['forward'], auto['backward']) for q in part]
+    ps = np.array([q['parameter'] for q in pts])
+    span = ps.max() - ps.min()
+    compared = 0
+    for q in pts[::max(1, len(pts) // 40)]:
+        if min(q['parameter'] - ps.min(), ps.max() - q['parameter']) < 0.02 * span:
+            continue
+        v, p = q['speed_m_s'], q['parameter']
+        vals, vecs = np.linalg.eig(system.matrix(v, p))
+        k = int(np.argmin(np.where(vals.imag > hopf.OMEGA_MIN_RAD_S, np.abs(vals.real),
+                                   np.inf)))
+        u = hopf.hopf_point_at(system, p, v, float(vals[k].imag), vecs[:, k])
+        assert u is not None, (plant, v, p)
+        mine = system.describe(u)
+        assert _rel(mine.speed_m_s, v) <= HOPF_TOL, (plant, v, p, mine.speed_m_s)
+        compared += 1
+    assert compared >= 10
+
+
+def test_thota_codim2_points_agree_with_auto():
+    # Thota et al. 2009 model (5d.f values) in (V, F_z): AUTO's GH (Bautin) and HH points on
+    # the torsional Hopf loop; ours located on our curves (codim2.locate)
+    plant = 'thota2009'
+    auto = _oracle(plant)['result']
+    chart = RUNNER.PLANTS[plant]['chart']
+    p = get(plant)
+    curves = hopf.hopf_curves(p, p.defaults(), chart['parameter'], chart['range'],
+                              chart['speed_range_m_s'], seed_count=1)
+    ours = [c for curve in curves for c in curve.codim2]
+    kinds = sorted(c['kind'] for c in auto['codim2'])
+    assert kinds == ['GH', 'GH', 'HH', 'HH']
+    for theirs in auto['codim2']:
+        mine = [c for c in ours if c.kind == theirs['kind']
+                and _rel(c.speed_m_s, theirs['speed_m_s']) <= CODIM2_TOL
+                and _rel(c.parameter, theirs['parameter']) <= CODIM2_TOL]
+        assert mine, (theirs, [(c.kind, c.speed_m_s, c.parameter) for c in ours])
+    assert math.isfinite(auto['hopf_curve_cpu_s'])
