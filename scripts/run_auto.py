@@ -302,50 +302,68 @@ def run_all(cases=None, gear_file: Path = GEAR_FILE) -> dict:
 #: The other plants (issue 22): each with its own equation file auto/<plant>/<plant>.f90,
 #: the plant's shipped values in PAR(15), PAR(16), ... (in the order of the plant's
 #: parameters), the range of straight rolling continued in speed, which Hopf point (index in
-#: speed order) starts the periodic branch, the speeds the orbits are reported at, and the
+#: speed order) starts the periodic branch, how far in speed that branch is continued, the
+#: speeds the orbits are reported at, and the
 #: chart parameter of the two-parameter Hopf continuation with its box.
 PLANTS = {
     'towed_wheel': {
-        'speed_range_m_s': (1.0, 300.0), 'hopf_index': 0,
+        'speed_range_m_s': (1.0, 300.0), 'hopf_index': 0, 'branch_limit_m_s': 300.0,
         'speeds_m_s': [5.0, 10.0, 20.0, 50.0, 100.0, 200.0],
         'chart': {'parameter': 'torsional_stiffness_nm_per_rad', 'range': (2000.0, 30000.0),
                   'speed_range_m_s': (0.5, 300.0)}},
     'somieski1997': {
-        'speed_range_m_s': (1.0, 300.0), 'hopf_index': 0,
+        'speed_range_m_s': (1.0, 300.0), 'hopf_index': 0, 'branch_limit_m_s': 120.0,
         'speeds_m_s': [12.0, 15.0, 20.0, 30.0, 50.0, 100.0],
         'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
                   'speed_range_m_s': (0.5, 300.0)}},
     'thota2009': {
-        'speed_range_m_s': (0.5, 200.0), 'hopf_index': 1,
+        'speed_range_m_s': (0.5, 200.0), 'hopf_index': 1, 'branch_limit_m_s': 60.0,
         'speeds_m_s': [10.0, 15.0, 20.0, 30.0, 40.0, 50.0],
         'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
                   'speed_range_m_s': (0.5, 200.0)}},
+    # on the subcritical arc of the torsional Hopf loop (between its two GH points): a fold of
+    # cycles, continued in (V, F_z) as the fold-of-cycles curve (it ends at the GH points)
+    'thota2009_fz168kn': {
+        'plant': 'thota2009', 'overrides': {'vertical_force_n': 168000.0},
+        'speed_range_m_s': (0.5, 200.0), 'hopf_index': 0, 'branch_limit_m_s': 90.0,
+        'speeds_m_s': [9.32, 9.34, 12.0, 15.0, 30.0, 60.0],
+        'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
+                  'speed_range_m_s': (0.5, 200.0)},
+        'fold_curve': [164500.0, 165000.0, 166000.0, 168000.0, 170000.0]},
 }
 #: Two-parameter continuation of a Hopf point (ISW=2): codim-2 points detected (ISP=2),
 #: steps up to 1 % of the parameter's range (AUTO's arclength is in raw units, (V, p)).
 HOPF_CURVE = {'IPS': 1, 'ISW': 2, 'ILP': 0, 'ISP': 2, 'NTST': 20, 'NMX': 500}
 
 
-def plant_dir(plant: str) -> Path:
+def case_plant(case: str) -> str:
+    """The plant of a case of PLANTS (its own name unless it says ``plant``)."""
+    return PLANTS[case].get('plant', case)
+
+
+def plant_dir(case: str) -> Path:
     """auto/<plant>/."""
-    return REPO / 'auto' / plant
+    return REPO / 'auto' / case_plant(case)
 
 
-def plant_equations(plant: str) -> Path:
+def plant_equations(case: str) -> Path:
     """auto/<plant>/<plant>.f90."""
-    return plant_dir(plant) / f'{plant}.f90'
+    return plant_dir(case) / f'{case_plant(case)}.f90'
 
 
-def plant_output(plant: str) -> Path:
-    """auto/<plant>/auto_output.json."""
-    return plant_dir(plant) / 'auto_output.json'
+def plant_output(case: str) -> Path:
+    """auto/<plant>/auto_output.json (auto_output.<case>.json for a further case)."""
+    name = 'auto_output.json' if case == case_plant(case) else f'auto_output.{case}.json'
+    return plant_dir(case) / name
 
 
-def plant_values(plant: str) -> dict:
-    """The plant's shipped values, {name: value}, in the order of its parameters."""
+def plant_values(case: str) -> dict:
+    """The plant's shipped values with the case's overrides, in the order of its parameters."""
     sys.path.insert(0, str(REPO))
     from shimmy_ros.core.plants import get
-    return {k: float(v) for k, v in get(plant).defaults().items()}
+    values = {k: float(v) for k, v in get(case_plant(case)).defaults().items()}
+    values.update(PLANTS[case].get('overrides', {}))
+    return values
 
 
 def values_sha256(values: dict) -> str:
@@ -362,13 +380,13 @@ def plant_constants(plant: str, values: dict = None):
     par = {1: float(lo)}
     for i, key in enumerate(names):
         par[FIRST_GEAR_PAR + i] = float(values[key])
-    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5}[plant]
+    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5}[case_plant(plant)]
     common = dict(COMMON, NDIM=ndim, NPAR=FIRST_GEAR_PAR + len(names))
     eq = dict(common, **EQUILIBRIUM, PAR=par)
     eq['UZSTOP'] = {1: float(hi)}
     eq['DS'] = 0.02
     po = dict(common, **PERIODIC, IRS=0, UZR={1: [float(v) for v in spec['speeds_m_s']]},
-              UZSTOP={1: [float(lo), float(hi)]})
+              UZSTOP={1: [float(lo), float(spec['branch_limit_m_s'])]})
     po['NMX'] = 600
     chart = spec['chart']
     index = FIRST_GEAR_PAR + names.index(chart['parameter'])
@@ -383,7 +401,18 @@ def _dedupe(points, keys=('speed_m_s', 'parameter')):
     out = []
     for p in points:
         if not any(p['kind'] == o['kind'] and all(
-                abs(p[k] - o[k]) <= 1e-6 * (1.0 + abs(o[k])) for k in keys) for o in out):
+                abs(p[k] - o[k]) <= 1e-5 * (1.0 + abs(o[k])) for k in keys) for o in out):
+            out.append(p)
+    return out
+
+
+def _once(points):
+    """Orbits of a branch that passes them again (back from a Hopf point) kept once."""
+    out = []
+    for p in points:
+        if not any(abs(p['speed_m_s'] - o['speed_m_s']) < 1e-6 and abs(
+                p['psi_amplitude_rad'] - o['psi_amplitude_rad']) < 1e-3 * o['psi_amplitude_rad']
+                for o in out):
             out.append(p)
     return out
 
@@ -394,8 +423,8 @@ def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
     spec = PLANTS[plant]
     names = list(values)
     eq, po, hb = plant_constants(plant, values)
-    out = {'plant': plant}
-    eq_text = constants_text(eq, plant)
+    out = {'plant': case_plant(plant), 'case': plant}
+    eq_text = constants_text(eq, case_plant(plant))
     rows, t_eq = _run(exe, work, eq_text)
     out['constants_equilibrium'] = eq_text
     hopfs = [r for r in rows if r['type'] == 'HB']
@@ -404,17 +433,12 @@ def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
     # the Hopf frequencies: AUTO's s-file of each HB point carries its period in PAR(11)
     start = hopfs[spec['hopf_index']]
     po['IRS'] = start['label']
-    po_text = constants_text({'IPS': 2, **{k: v for k, v in po.items() if k != 'IPS'}}, plant)
+    po_text = constants_text({'IPS': 2, **{k: v for k, v in po.items() if k != 'IPS'}},
+                             case_plant(plant))
     prow, t_po = _run(exe, work, po_text, restart=work / 's.eq')
+    shutil.copy(work / 'fort.8', work / 'fort.8.po')
     out['constants_periodic'] = po_text
     first = prow[0]
-    # a branch that ends at another Hopf point: AUTO reports an LP of zero amplitude there and
-    # turns back along the same orbits; the branch is kept up to that point
-    top = max(_amplitude(r) for r in prow)
-    ends = [i for i, r in enumerate(prow) if r['type'] == 'LP' and _amplitude(r) < 1e-4 * top]
-    if ends:
-        out['ends_at_hopf_m_s'] = prow[ends[0]]['PAR(1)']
-        prow = prow[:ends[0]]
     out['hopf'] = {'speed_m_s': start['PAR(1)'], 'period_s': first['PERIOD'],
                    'frequency_hz': 1.0 / first['PERIOD']}
 
@@ -424,11 +448,15 @@ def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
                 'period_s': r['PERIOD'], 'frequency_hz': 1.0 / r['PERIOD'],
                 'stable': r['stable']}
 
-    out['folds'] = [point(r) for r in prow if r['type'] == 'LP']
-    out['torus'] = [point(r) for r in prow if r['type'] == 'TR']
-    out['period_doubling'] = [point(r) for r in prow if r['type'] == 'PD']
-    out['cycles'] = [point(r) for r in prow if r['type'] == 'UZ'
-                     and min(abs(r['PAR(1)'] - v) for v in spec['speeds_m_s']) < 1e-6]
+    # a branch that reaches another Hopf point turns back there along the same orbits (an
+    # LP of zero amplitude): each orbit is kept once, the zero-amplitude LP is not a fold
+    top = max(_amplitude(r) for r in prow)
+    out['folds'] = _once([point(r) for r in prow if r['type'] == 'LP'
+                          and _amplitude(r) > 1e-4 * top])
+    out['torus'] = _once([point(r) for r in prow if r['type'] == 'TR'])
+    out['period_doubling'] = _once([point(r) for r in prow if r['type'] == 'PD'])
+    out['cycles'] = _once([point(r) for r in prow if r['type'] == 'UZ'
+                           and min(abs(r['PAR(1)'] - v) for v in spec['speeds_m_s']) < 1e-6])
     out['branch_points'] = len(prow)
     out['end_speed_m_s'] = prow[-1]['PAR(1)']
     # the Hopf curve through the start point, both ways, with AUTO's codim-2 points
@@ -438,7 +466,7 @@ def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
     curve, codim2, t_hb = [], [], [0.0, 0.0]
     texts = []
     for sign in (1.0, -1.0):
-        text = constants_text(dict(hb, DS=sign * hb['DS']), plant)
+        text = constants_text(dict(hb, DS=sign * hb['DS']), case_plant(plant))
         texts.append(text)
         hrows, t = _run(exe, work, text, restart=work / 's.eq')
         t_hb = [t_hb[0] + t[0], t_hb[1] + t[1]]
@@ -451,6 +479,27 @@ def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
                 codim2.append({'kind': r['type'], 'speed_m_s': r['PAR(1)'],
                                'parameter': r[column]})
     out['constants_hopf_curve'] = texts
+    if spec.get('fold_curve'):
+        # the fold-of-cycles curve in (V, p), point by point: at each listed p, straight
+        # rolling continued in speed, the periodic branch from its first Hopf point, and the
+        # fold (LP) AUTO locates on it (AUTO's own two-parameter LP continuation of these
+        # orbits stalls at the start: its Newton iterations do not converge)
+        index = FIRST_GEAR_PAR + names.index(chart['parameter'])
+        fold_curve = []
+        for value in spec['fold_curve']:
+            eq_p = dict(eq, PAR={**eq['PAR'], index: float(value)})
+            erows, _ = _run(exe, work, constants_text(eq_p, case_plant(plant)))
+            first_hb = [r for r in erows if r['type'] == 'HB'][0]
+            shutil.copy(work / 'fort.8', work / 's.fold')
+            po_p = dict(po, IRS=first_hb['label'], UZR={}, NMX=200)
+            frows, _ = _run(exe, work, constants_text(
+                {'IPS': 2, **{k: v for k, v in po_p.items() if k != 'IPS'}}, case_plant(plant)),
+                restart=work / 's.fold')
+            lps = [r for r in frows if r['type'] == 'LP' and _amplitude(r) > 1e-6]
+            fold_curve.append({'parameter': float(value), 'hopf_speed_m_s': first_hb['PAR(1)'],
+                               'fold_speed_m_s': lps[0]['PAR(1)'] if lps else None,
+                               'psi_amplitude_rad': _amplitude(lps[0]) if lps else None})
+        out['fold_curve'] = {'parameter': chart['parameter'], 'points': fold_curve}
     out['hopf_curve'] = {'parameter': chart['parameter'], 'forward': curve[0],
                          'backward': curve[1], 'points': len(curve[0]) + len(curve[1])}
     out['codim2'] = _dedupe(codim2)

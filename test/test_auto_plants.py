@@ -24,12 +24,13 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from shimmy_ros.core.analysis.continuation import cycles, hopf
+from shimmy_ros.core.analysis.continuation import codim2, cycles, hopf
 from shimmy_ros.core.plants import get
 
 HOPF_TOL = 1e-3
 AMPLITUDE_TOL = 1e-2
 CODIM2_TOL = 1e-2
+SPECIAL_POINT_TOL = 5e-3
 
 
 def _load_runner():
@@ -59,25 +60,33 @@ def _rel(ours, theirs):
     return abs(ours - theirs) / abs(theirs)
 
 
-def _system(plant, parameter=None):
-    p = get(plant)
-    return hopf.HopfSystem(p, p.defaults(), parameter or p.numeric_parameters()[0])
+def _plant(case):
+    """(plant, the case's values: the shipped ones with its overrides)."""
+    return get(RUNNER.case_plant(case)), RUNNER.plant_values(case)
 
 
-def _branch(plant):
-    if plant not in _BRANCH:
-        p = get(plant)
-        auto = _oracle(plant)['result']
-        _BRANCH[plant] = cycles.continue_branch(p, p.defaults(), auto['hopf']['speed_m_s'],
-                                                RUNNER.PLANTS[plant]['speed_range_m_s'])
-    return _BRANCH[plant]
+def _system(case, parameter=None):
+    p, values = _plant(case)
+    return hopf.HopfSystem(p, values, parameter or p.numeric_parameters()[0])
+
+
+def _branch(case):
+    if case not in _BRANCH:
+        p, values = _plant(case)
+        auto = _oracle(case)['result']
+        spec = RUNNER.PLANTS[case]
+        _BRANCH[case] = cycles.continue_branch(
+            p, values, auto['hopf']['speed_m_s'],
+            (spec['speed_range_m_s'][0], spec['branch_limit_m_s']))
+    return _BRANCH[case]
 
 
 @pytest.mark.parametrize('plant', PLANTS)
 def test_the_oracle_is_of_these_values_and_these_equations(plant):
     data = _oracle(plant)
     prov = data['provenance']
-    values = {k: float(v) for k, v in get(plant).defaults().items()}
+    values = dict({k: float(v) for k, v in get(RUNNER.case_plant(plant)).defaults().items()},
+                  **RUNNER.PLANTS[plant].get('overrides', {}))
     assert prov['values'] == values and prov['values_sha256'] == RUNNER.values_sha256(values), \
         f'{plant} values changed: python scripts/run_auto.py --plant {plant} --write'
     eq = RUNNER.plant_equations(plant)
@@ -118,12 +127,12 @@ def test_every_hopf_point_and_frequency_agrees_with_auto(plant):
 @pytest.mark.parametrize('plant', PLANTS)
 def test_cycle_amplitudes_agree_with_auto_at_six_speeds(plant):
     auto = _oracle(plant)['result']
-    p = get(plant)
+    p, values = _plant(plant)
     branch = _branch(plant)
     listed = RUNNER.PLANTS[plant]['speeds_m_s']
     theirs = auto['cycles']
     assert sorted({round(c['speed_m_s'], 6) for c in theirs}) == sorted(listed)
-    ours = cycles.cycles_at(p, p.defaults(), branch, listed)
+    ours = cycles.cycles_at(p, values, branch, listed)
     assert len(ours) == len(theirs)
     for cyc in theirs:
         mine = min((c for c in ours if abs(c.speed_m_s - cyc['speed_m_s']) < 1e-6),
@@ -132,9 +141,22 @@ def test_cycle_amplitudes_agree_with_auto_at_six_speeds(plant):
             (plant, cyc['speed_m_s'], mine.amplitude, cyc['psi_amplitude_rad'])
         assert _rel(mine.frequency_hz, cyc['frequency_hz']) <= HOPF_TOL
         assert mine.stable == cyc['stable'], (plant, cyc['speed_m_s'])
-    # the same folds and torus points (none on these branches) as AUTO
+    # the same folds as AUTO, located to 0.5 %; no torus or period-doubling point on these
     assert len(branch.folds) == len(auto['folds'])
-    assert not auto['torus'] and not auto['period_doubling']
+    for mine, theirs in zip(sorted(branch.folds, key=lambda c: c.speed_m_s),
+                            sorted(auto['folds'], key=lambda c: c['speed_m_s'])):
+        assert _rel(mine.speed_m_s, theirs['speed_m_s']) <= SPECIAL_POINT_TOL
+        assert _rel(mine.amplitude, theirs['psi_amplitude_rad']) <= AMPLITUDE_TOL
+    # and the same torus and period-doubling points
+    for kind in ('torus', 'period_doubling'):
+        mine = sorted(getattr(branch, kind), key=lambda c: c.speed_m_s)
+        theirs = sorted(auto[kind], key=lambda c: c['speed_m_s'])
+        assert len(mine) == len(theirs), (plant, kind, [c.speed_m_s for c in mine], theirs)
+        for m, t in zip(mine, theirs):
+            assert _rel(m.speed_m_s, t['speed_m_s']) <= SPECIAL_POINT_TOL
+            assert _rel(m.amplitude, t['psi_amplitude_rad']) <= AMPLITUDE_TOL
+    if plant == 'thota2009_fz168kn':    # subcritical Hopf: a fold, and two torus points
+        assert len(auto['folds']) == 1 and len(auto['torus']) == 2
 
 
 @pytest.mark.parametrize('plant', PLANTS)
@@ -168,10 +190,16 @@ def test_thota_codim2_points_agree_with_auto():
     plant = 'thota2009'
     auto = _oracle(plant)['result']
     chart = RUNNER.PLANTS[plant]['chart']
-    p = get(plant)
-    curves = hopf.hopf_curves(p, p.defaults(), chart['parameter'], chart['range'],
-                              chart['speed_range_m_s'], seed_count=1)
-    ours = [c for curve in curves for c in curve.codim2]
+    p, values = _plant(plant)
+    # the torsional loop through the Hopf point AUTO continued (HH: a second pair crosses)
+    system = hopf.HopfSystem(p, values, chart['parameter'])
+    fz = values[chart['parameter']]
+    seed = min(hopf.seeds(system, fz, chart['speed_range_m_s']),
+               key=lambda u: abs(u[0] * hopf.SPEED_SCALE_M_S - auto['hopf']['speed_m_s']))
+    curve = hopf.continue_curve(system, seed, (chart['speed_range_m_s'], chart['range']),
+                                max_points=2000)
+    assert curve.end == 'closed'
+    ours = codim2.locate(system, curve)
     kinds = sorted(c['kind'] for c in auto['codim2'])
     assert kinds == ['GH', 'GH', 'HH', 'HH']
     for theirs in auto['codim2']:
@@ -180,3 +208,25 @@ def test_thota_codim2_points_agree_with_auto():
                 and _rel(c.parameter, theirs['parameter']) <= CODIM2_TOL]
         assert mine, (theirs, [(c.kind, c.speed_m_s, c.parameter) for c in ours])
     assert math.isfinite(auto['hopf_curve_cpu_s'])
+
+
+def test_thota_fold_of_cycles_curve_agrees_with_auto():
+    # the fold-of-cycles curve in (V, F_z) born at the Bautin point (GH, 164.0 kN): AUTO's
+    # fold on the branch from the first Hopf point at each load, ours (cycles.fold_curve)
+    case = 'thota2009_fz168kn'
+    auto = _oracle(case)['result']['fold_curve']
+    p, values = _plant(case)
+    pick = auto['points'][::2]
+    ours = cycles.fold_curve(p, values, auto['parameter'], [q['parameter'] for q in pick],
+                             (0.5, 20.0), max_points=40)
+    assert len(pick) >= 3
+    speeds = []
+    for mine, theirs in zip(ours, pick):
+        assert _rel(mine.hopf_speed_m_s, theirs['hopf_speed_m_s']) <= HOPF_TOL
+        assert _rel(mine.speed_m_s, theirs['fold_speed_m_s']) <= SPECIAL_POINT_TOL
+        assert _rel(mine.amplitude, theirs['psi_amplitude_rad']) <= AMPLITUDE_TOL
+        assert mine.speed_m_s < mine.hopf_speed_m_s      # subcritical: the fold is below
+        speeds.append(mine.speed_m_s)
+    # the fold moves away from the Hopf point with the load (it is born at GH, 8.91 m/s)
+    gaps = [m.hopf_speed_m_s - m.speed_m_s for m in ours]
+    assert gaps == sorted(gaps)

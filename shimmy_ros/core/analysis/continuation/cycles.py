@@ -19,7 +19,7 @@ the amplitude returns to zero (another Hopf point) or the point budget is spent.
 (where V turns) are located on the branch: the zero of the speed component of the branch's
 tangent, by Brent's method along the arclength, each trial point corrected onto the branch.
 The amplitude of a cycle is half the peak-to-peak of the amplitude state over the RK4
-samples (N >= 400 a period: low by at most (pi / N)^2 / 2 = 3e-5).
+samples (N >= 256 a period: low by at most (pi / N)^2 / 2 = 7.5e-5).
 """
 
 import dataclasses
@@ -35,7 +35,7 @@ from shimmy_ros.core.physics.compiled import njit
 from shimmy_ros.core.plants.base import Plant
 
 #: Fewest RK4 steps a period; the count is rounded up to a multiple of STEP_QUANTUM.
-MIN_STEPS = 400
+MIN_STEPS = 256
 STEP_QUANTUM = 32
 #: Largest h |lambda|_max (the stiffest eigenvalue of straight rolling at that speed).
 MAX_STEP_RATE = 0.25
@@ -165,13 +165,19 @@ class CycleBranch:
     folds: List[Cycle]
     end: str
     unknowns: List[np.ndarray] = dataclasses.field(repr=False, default_factory=list)
+    #: Torus (Neimark-Sacker) points: a complex pair of multipliers crosses the unit circle.
+    torus: List[Cycle] = dataclasses.field(default_factory=list)
+    #: Period-doubling points: a multiplier crosses -1.
+    period_doubling: List[Cycle] = dataclasses.field(default_factory=list)
 
     def to_dict(self) -> Dict[str, Any]:
         """JSON-ready."""
         return {'plant': self.plant, 'hopf_speed_m_s': self.hopf_speed_m_s,
                 'hopf_frequency_hz': self.hopf_frequency_hz, 'end': self.end,
                 'cycles': [c.to_dict() for c in self.cycles],
-                'folds': [c.to_dict() for c in self.folds]}
+                'folds': [c.to_dict() for c in self.folds],
+                'torus': [c.to_dict() for c in self.torus],
+                'period_doubling': [c.to_dict() for c in self.period_doubling]}
 
 
 class CycleProblem:
@@ -340,7 +346,56 @@ def continue_branch(plant: Plant, values: Mapping[str, Any], hopf_speed_m_s: flo
             fold = _locate_fold(problem, ys[i], ys[i + 1], tangents[i])
             if fold is not None:
                 folds.append(problem.cycle(fold))
-    return CycleBranch(plant.name, v_h, omega / (2 * math.pi), cycles, folds, end, ys)
+    torus, doubling = [], []
+    for i in range(len(ys) - 1):
+        a, b = _outside(cycles[i]), _outside(cycles[i + 1])
+        if a == b:
+            continue
+        found = _locate_crossing(problem, ys[i], ys[i + 1], min(a, b))
+        if found is None:
+            continue
+        cyc, mu = found
+        if abs(mu.imag) > 1e-6 * abs(mu):
+            torus.append(cyc)
+        elif mu.real < 0.0:
+            doubling.append(cyc)
+    return CycleBranch(plant.name, v_h, omega / (2 * math.pi), cycles, folds, end, ys,
+                       torus, doubling)
+
+
+def _ranked(cyc: Cycle) -> np.ndarray:
+    """The nontrivial multipliers (the one nearest 1 removed), by modulus, largest first."""
+    mu = np.array(cyc.multipliers)
+    mu = np.delete(mu, int(np.argmin(np.abs(mu - 1.0))))
+    return mu[np.argsort(-np.abs(mu))]
+
+
+def _outside(cyc: Cycle) -> int:
+    return int(np.sum(np.abs(_ranked(cyc)) > 1.0))
+
+
+def _locate_crossing(problem: CycleProblem, y0, y1, index: int):
+    """(cycle, multiplier) where the multiplier ranked ``index`` crosses |mu| = 1."""
+    from scipy.optimize import brentq
+    w = problem.weights()
+    chord = y1 - y0
+    row = chord * w
+
+    def on_chord(s):
+        pred = y0 + s * chord
+        found = problem.solve(pred, row, float(row @ pred))
+        return None if found is None else problem.cycle(found[0])
+
+    def g(s):
+        cyc = on_chord(s)
+        return np.nan if cyc is None else float(np.log(np.abs(_ranked(cyc)[index])))
+
+    try:
+        s = brentq(g, 0.0, 1.0, xtol=1e-10)
+    except ValueError:
+        return None
+    cyc = on_chord(s)
+    return None if cyc is None else (cyc, complex(_ranked(cyc)[index]))
 
 
 def _locate_fold(problem: CycleProblem, y0, y1, t0) -> Optional[np.ndarray]:
@@ -391,4 +446,45 @@ def cycles_at(plant: Plant, values: Mapping[str, Any], branch: CycleBranch,
                     o.amplitude - cyc.amplitude) < 1e-6 * max(cyc.amplitude, 1e-12)
                     for o in out):
                 out.append(cyc)
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class FoldPoint:
+    """A point of a fold-of-cycles curve in (V, p)."""
+
+    parameter: float
+    hopf_speed_m_s: float
+    speed_m_s: Optional[float]         #: None: no fold on the branch at this p
+    amplitude: Optional[float]
+
+    def to_dict(self) -> Dict[str, Any]:
+        """JSON-ready."""
+        return dataclasses.asdict(self)
+
+
+def fold_curve(plant: Plant, values: Mapping[str, Any], parameter: str,
+               parameter_values: Sequence[float], speed_range: Tuple[float, float],
+               max_points: int = 60) -> List[FoldPoint]:
+    """The fold-of-cycles curve in (V, p), point by point.
+
+    At each p of ``parameter_values``: the branch of cycles from the lowest Hopf point of
+    straight rolling in ``speed_range`` and the first fold located on it (a subcritical Hopf
+    point's cycles turn there; between two Bautin points the curve joins them).
+    """
+    system = hopf.HopfSystem(plant, values, parameter)
+    out = []
+    for p in parameter_values:
+        vals = plant.with_value(system.values, parameter, float(p))
+        sub = hopf.HopfSystem(plant, vals, parameter)
+        found = hopf.seeds(sub, float(p), (max(speed_range[0], 1e-3), speed_range[1]), 400)
+        if not found:
+            out.append(FoldPoint(float(p), math.nan, None, None))
+            continue
+        v_h = min(u[0] for u in found) * hopf.SPEED_SCALE_M_S
+        branch = continue_branch(plant, vals, v_h, speed_range, max_points=max_points)
+        fold = branch.folds[0] if branch.folds else None
+        out.append(FoldPoint(float(p), branch.hopf_speed_m_s,
+                             None if fold is None else fold.speed_m_s,
+                             None if fold is None else fold.amplitude))
     return out
