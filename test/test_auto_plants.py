@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from shimmy_ros.core.analysis.continuation import codim2, cycles, hopf
+from shimmy_ros.core.analysis.continuation import chart, codim2, cycles, hopf
 from shimmy_ros.core.plants import get
 
 HOPF_TOL = 1e-3
@@ -184,22 +184,34 @@ def test_the_hopf_curve_agrees_with_auto_along_its_length(plant):
     assert compared >= 10
 
 
+_LOOP = []
+
+
+def _thota_loop():
+    """The torsional Hopf loop of thota2009 in (V, F_z) through AUTO's start point."""
+    if not _LOOP:
+        auto = _oracle('thota2009')['result']
+        chart = RUNNER.PLANTS['thota2009']['chart']
+        p, values = _plant('thota2009')
+        system = hopf.HopfSystem(p, values, chart['parameter'])
+        seed = min(hopf.seeds(system, values[chart['parameter']], chart['speed_range_m_s']),
+                   key=lambda u: abs(u[0] * hopf.SPEED_SCALE_M_S - auto['hopf']['speed_m_s']))
+        curve = hopf.continue_curve(system, seed, (chart['speed_range_m_s'], chart['range']),
+                                    max_points=2000)
+        curve.codim2 = codim2.locate(system, curve)
+        _LOOP.append(curve)
+    return _LOOP[0]
+
+
 def test_thota_codim2_points_agree_with_auto():
     # Thota et al. 2009 model (5d.f values) in (V, F_z): AUTO's GH (Bautin) and HH points on
     # the torsional Hopf loop; ours located on our curves (codim2.locate)
     plant = 'thota2009'
     auto = _oracle(plant)['result']
-    chart = RUNNER.PLANTS[plant]['chart']
-    p, values = _plant(plant)
     # the torsional loop through the Hopf point AUTO continued (HH: a second pair crosses)
-    system = hopf.HopfSystem(p, values, chart['parameter'])
-    fz = values[chart['parameter']]
-    seed = min(hopf.seeds(system, fz, chart['speed_range_m_s']),
-               key=lambda u: abs(u[0] * hopf.SPEED_SCALE_M_S - auto['hopf']['speed_m_s']))
-    curve = hopf.continue_curve(system, seed, (chart['speed_range_m_s'], chart['range']),
-                                max_points=2000)
+    curve = _thota_loop()
     assert curve.end == 'closed'
-    ours = codim2.locate(system, curve)
+    ours = curve.codim2
     kinds = sorted(c['kind'] for c in auto['codim2'])
     assert kinds == ['GH', 'GH', 'HH', 'HH']
     for theirs in auto['codim2']:
@@ -230,3 +242,21 @@ def test_thota_fold_of_cycles_curve_agrees_with_auto():
     # the fold moves away from the Hopf point with the load (it is born at GH, 8.91 m/s)
     gaps = [m.hopf_speed_m_s - m.speed_m_s for m in ours]
     assert gaps == sorted(gaps)
+
+
+def test_chart_fold_curves_start_at_the_bautin_points_on_their_subcritical_side():
+    # shimmy_stability --chart-folds: from each GH point of the chart, the fold curve on the
+    # side where the Hopf point is subcritical (the lower GH: higher loads, the fold below the
+    # Hopf speed and moving away from it, as AUTO's fold curve above)
+    p, values = _plant('thota2009')
+    spec = RUNNER.PLANTS['thota2009']['chart']
+    loop = _thota_loop()
+    box = chart.Chart(p.name, spec['parameter'], 'N', spec['speed_range_m_s'], spec['range'],
+                      [loop], np.zeros(1), np.zeros(1), np.zeros((1, 1), dtype=int), ['stable'])
+    folds = chart.fold_curves(box, p, values, count=1, max_points=40)
+    gh = sorted((c for c in loop.codim2 if c.kind == 'GH'), key=lambda c: c.speed_m_s)
+    assert len(folds) == 2
+    low = min(folds, key=lambda f: f[0].speed_m_s)
+    assert low[0].speed_m_s == gh[0].speed_m_s and low[0].parameter == gh[0].parameter
+    assert len(low) == 2 and low[1].parameter > gh[0].parameter
+    assert gh[0].speed_m_s < low[1].speed_m_s < low[1].hopf_speed_m_s

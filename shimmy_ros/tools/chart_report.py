@@ -63,6 +63,8 @@ def run(args, out=None) -> int:
     t0 = time.perf_counter()
     result = chart.compute(plant, values, name, (lo, hi), speeds,
                            max_points=MAX_CURVE_POINTS)
+    if getattr(args, 'chart_folds', 0):
+        result.fold_curves = chart.fold_curves(result, plant, values, args.chart_folds)
     elapsed = time.perf_counter() - t0
     path = args.chart_file or Path(f'chart_{plant.name}_{name}.png')
     chart.figure(result, path)
@@ -97,6 +99,12 @@ def run(args, out=None) -> int:
         print(f'  {p.kind}  V = {p.speed_m_s:.4f} m/s, {name} = {p.parameter:.6g} '
               f'{result.unit}, {p.omega_rad_s / 6.283185307179586:.3f} Hz, {p.mode}{extra}',
               file=out)
+    for i, fold in enumerate(result.fold_curves):
+        print(f'fold-of-cycles curve {i + 1} (from GH at {fold[0].speed_m_s:.4f} m/s):',
+              file=out)
+        for f in fold[1:]:
+            print(f'  {name} = {f.parameter:.6g}: fold at {f.speed_m_s:.4f} m/s (Hopf '
+                  f'{f.hopf_speed_m_s:.4f} m/s), amplitude {f.amplitude:.4g}', file=out)
     print(f'regions: {", ".join(result.labels)}', file=out)
     print(f'wrote {path}', file=out)
     return 0

@@ -123,6 +123,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--chart-speeds', type=chart_report.parse_speed_range, default=None,
                         metavar='MIN:MAX', help='speed range of --chart, m/s (default 0.5 to '
                         '--max-speed)')
+    parser.add_argument('--chart-folds', type=lambda t: int(number(t, '--chart-folds', 0, 50,
+                                                                   integer=True)),
+                        default=0, metavar='N',
+                        help='with --chart: also the fold-of-cycles curve from each Bautin (GH) '
+                        'point, N points each (slow: a cycle branch per point; default 0)')
     parser.add_argument('--chart-file', type=Path, default=None, metavar='PNG',
                         help='where --chart writes its figure (default '
                         'chart_<model>_<NAME>.png)')

@@ -31,6 +31,8 @@ class Chart:
     values: np.ndarray
     region: np.ndarray                 #: index into ``labels`` per (parameter, speed)
     labels: List[str]
+    #: Fold-of-cycles curves (:func:`fold_curves`), each from a Bautin point.
+    fold_curves: List[list] = dataclasses.field(default_factory=list)
 
     def codim2(self):
         """The codimension-two points of all curves, each once.
@@ -60,6 +62,7 @@ class Chart:
                 'parameter_range': list(self.parameter_range),
                 'curves': [c.to_dict() for c in self.curves],
                 'codim2': [c.to_dict() for c in self.codim2()],
+                'fold_curves': [[f.to_dict() for f in curve] for curve in self.fold_curves],
                 'regions': sorted({self.labels[i] for i in self.region.ravel()})}
 
 
@@ -101,6 +104,37 @@ def compute(plant: Plant, values: Mapping[str, Any], parameter: str,
                  curves, speeds, pvals, region, labels)
 
 
+def fold_curves(chart: Chart, plant: Plant, values: Mapping[str, Any],
+                count: int, max_points: int = 60) -> List[list]:
+    """Fold-of-cycles curves from each Bautin (GH) point of the chart, ``count`` points each.
+
+    From a GH point the Hopf bifurcation is subcritical on one side (the neighbouring curve
+    point with Re c_1 > 0): there, at ``count`` parameter values spaced over a tenth of the
+    chart's range, the fold of the cycles born at the Hopf point near the GH point's speed
+    (:func:`.cycles.fold_curve`). The curve starts at the GH point itself.
+    """
+    from shimmy_ros.core.analysis.continuation import cycles
+    out = []
+    span = 0.1 * (chart.parameter_range[1] - chart.parameter_range[0])
+    for curve in chart.curves:
+        arr = curve.arrays()
+        for point in (c for c in curve.codim2 if c.kind == 'GH'):
+            i = int(np.argmin(np.hypot(arr[0] - point.speed_m_s,
+                                       (arr[1] - point.parameter) / span)))
+            neighbours = [j for j in (i - 1, i, i + 1) if 0 <= j < len(arr[3])
+                          and arr[3][j] > 0.0 and arr[1][j] != point.parameter]
+            if not neighbours:
+                continue
+            side = float(np.sign(arr[1][neighbours[0]] - point.parameter))
+            ps = [point.parameter + side * span * k / count for k in range(1, count + 1)]
+            ps = [p for p in ps if chart.parameter_range[0] <= p <= chart.parameter_range[1]]
+            start = cycles.FoldPoint(point.parameter, point.speed_m_s, point.speed_m_s, 0.0)
+            found = cycles.fold_curve(plant, values, chart.parameter, ps, chart.speed_range,
+                                      max_points, hopf_speed_m_s=point.speed_m_s)
+            out.append([start] + [f for f in found if f.speed_m_s is not None])
+    return out
+
+
 _COLOURS = {'stable': '#ffffff', 'torsional': '#f4b6b6', 'lateral': '#b6c8f4',
             'lateral+torsional': '#d6b6f4', 'vertical': '#c8f4b6', 'divergence': '#dddddd'}
 
@@ -126,6 +160,9 @@ def figure(chart: Chart, path: Path, title: Optional[str] = None) -> Path:
         for sub, style in ((l1 < 0.0, '-'), (l1 >= 0.0, '--')):
             vv = np.where(sub, v, np.nan)
             ax.plot(vv, np.where(sub, p, np.nan), 'k' + style, lw=1.4)
+    for k, fold in enumerate(chart.fold_curves):
+        ax.plot([f.speed_m_s for f in fold], [f.parameter for f in fold], 'm:o', ms=3, lw=1.6,
+                label='fold of cycles' if k == 0 else None)
     for point in chart.codim2():
         ax.plot(point.speed_m_s, point.parameter, 'ko', ms=6, mfc='yellow')
         ax.annotate(point.label(), (point.speed_m_s, point.parameter),
@@ -134,6 +171,9 @@ def figure(chart: Chart, path: Path, title: Optional[str] = None) -> Path:
                for i, label in enumerate(chart.labels)]
     handles += [plt.Line2D([], [], color='k', label='Hopf, supercritical'),
                 plt.Line2D([], [], color='k', ls='--', label='Hopf, subcritical')]
+    if chart.fold_curves:
+        handles.append(plt.Line2D([], [], color='m', ls=':', marker='o', ms=3,
+                                  label='fold of cycles'))
     ax.legend(handles=handles, loc='best', fontsize=8, framealpha=0.9)
     ax.set_xlim(*chart.speed_range)
     ax.set_ylim(*chart.parameter_range)

@@ -465,12 +465,15 @@ class FoldPoint:
 
 def fold_curve(plant: Plant, values: Mapping[str, Any], parameter: str,
                parameter_values: Sequence[float], speed_range: Tuple[float, float],
-               max_points: int = 60) -> List[FoldPoint]:
+               max_points: int = 60, hopf_speed_m_s: Optional[float] = None
+               ) -> List[FoldPoint]:
     """The fold-of-cycles curve in (V, p), point by point.
 
-    At each p of ``parameter_values``: the branch of cycles from the lowest Hopf point of
-    straight rolling in ``speed_range`` and the first fold located on it (a subcritical Hopf
-    point's cycles turn there; between two Bautin points the curve joins them).
+    At each p of ``parameter_values``: the branch of cycles from a Hopf point of straight
+    rolling in ``speed_range`` and the fold located on it nearest that Hopf point (a
+    subcritical Hopf point's cycles turn there). The Hopf point is the lowest one, or with
+    ``hopf_speed_m_s`` the one nearest it, then nearest the previous p's (the curve is
+    followed from a Bautin point, where it is born).
     """
     system = hopf.HopfSystem(plant, values, parameter)
     out = []
@@ -481,9 +484,17 @@ def fold_curve(plant: Plant, values: Mapping[str, Any], parameter: str,
         if not found:
             out.append(FoldPoint(float(p), math.nan, None, None))
             continue
-        v_h = min(u[0] for u in found) * hopf.SPEED_SCALE_M_S
-        branch = continue_branch(plant, vals, v_h, speed_range, max_points=max_points)
-        fold = branch.folds[0] if branch.folds else None
+        speeds = [u[0] * hopf.SPEED_SCALE_M_S for u in found]
+        v_h = min(speeds) if hopf_speed_m_s is None else min(
+            speeds, key=lambda v: abs(v - hopf_speed_m_s))
+        try:
+            branch = continue_branch(plant, vals, v_h, speed_range, max_points=max_points)
+        except ConvergenceError:
+            out.append(FoldPoint(float(p), v_h, None, None))
+            continue
+        fold = min(branch.folds, key=lambda f: abs(f.speed_m_s - v_h), default=None)
+        if hopf_speed_m_s is not None:
+            hopf_speed_m_s = v_h
         out.append(FoldPoint(float(p), branch.hopf_speed_m_s,
                              None if fold is None else fold.speed_m_s,
                              None if fold is None else fold.amplitude))
