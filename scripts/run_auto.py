@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Run AUTO-07p on the 5-DOF gear (auto/dsj2023/) and write its results as an oracle.
+"""Run AUTO-07p on the gear models (auto/<plant>/) and write its results as an oracle.
 
 AUTO-07p is an independent continuation code (collocation for periodic orbits, its own
 detection and location of Hopf, fold and torus points). Its equation file
@@ -18,9 +18,16 @@ Fortran directly: it links the equation file with AUTO's library objects by gfor
 feeds the executable its constants on stdin (what AUTO's ``@r`` does), reading the b- and
 s-files (fort.7, fort.8) it writes.
 
-    python scripts/run_auto.py              # print the results (JSON)
-    python scripts/run_auto.py --write      # also write auto/dsj2023/auto_output.json and
-                                            # the constants files auto/dsj2023/c.*
+The other plants (``PLANTS``: towed_wheel, somieski1997, thota2009 and a Thota case at
+168 kN) have their own equation files ``auto/<plant>/<plant>.f90``, the plant's declared
+values in PAR(15..); per case AUTO also continues the Hopf curve through the started Hopf
+point in two parameters (ISW=2, codim-2 points detected) and, where asked, the fold of
+cycles at a list of parameter values.
+
+    python scripts/run_auto.py              # print the results of every plant (JSON)
+    python scripts/run_auto.py --write      # also write auto/<plant>/auto_output*.json and
+                                            # the constants files auto/<plant>/c.*
+    python scripts/run_auto.py --plant thota2009 --write     # one plant (or case) only
 
 Needs the Debian packages auto-07p and gfortran (``AUTO_DIR`` overrides /usr/lib/auto-07p).
 """
@@ -551,7 +558,7 @@ def main(argv=None) -> int:
     """Entry point: run AUTO, print or write its results."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--write', action='store_true',
-                        help=f'write {OUTPUT.relative_to(REPO)} and the constants files')
+                        help='write auto/<plant>/auto_output*.json and the constants files')
     parser.add_argument('--case', action='append', choices=sorted(CASES),
                         help='run only this dsj2023 case (repeatable; default: all)')
     parser.add_argument('--plant', action='append', choices=['dsj2023', *sorted(PLANTS)],
