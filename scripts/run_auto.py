@@ -336,7 +336,7 @@ PLANTS = {
         'speeds_m_s': [9.32, 9.34, 12.0, 15.0, 30.0, 60.0],
         'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
                   'speed_range_m_s': (0.5, 200.0)},
-        'fold_curve': [164500.0, 165000.0, 166000.0, 168000.0, 170000.0]},
+        'fold_curve': [164500.0, 166000.0, 170000.0]},
 }
 #: Two-parameter continuation of a Hopf point (ISW=2): codim-2 points detected (ISP=2),
 #: steps up to 1 % of the parameter's range (AUTO's arclength is in raw units, (V, p)).

@@ -228,7 +228,7 @@ def test_thota_fold_of_cycles_curve_agrees_with_auto():
     case = 'thota2009_fz168kn'
     auto = _oracle(case)['result']['fold_curve']
     p, values = _plant(case)
-    pick = auto['points'][::2]
+    pick = auto['points']
     ours = cycles.fold_curve(p, values, auto['parameter'], [q['parameter'] for q in pick],
                              (0.5, 20.0), max_points=40)
     assert len(pick) >= 3
