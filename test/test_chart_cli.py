@@ -35,6 +35,9 @@ def test_chart_json_matches_the_closed_form_and_the_png_is_written(tmp_path, cap
     (['--model', 'nope', '--chart', 'caster_length_m:0:1'], "invalid choice: 'nope'"),
     (['--model', 'towed_wheel', '--chart', 'caster_length_m:0:1', '--set', 'bogus=1'],
      "unknown parameter 'bogus'"),
+    (['--chart', 'caster_length_m:0:1', '--chart-folds', '-1'], '--chart-folds = -1 is outside'),
+    (['--chart', 'caster_length_m:0:1', '--chart-folds', '2.5'], '--chart-folds must be an '
+     'integer'),
 ])
 def test_bad_chart_input_is_one_line_and_status_2(argv, text, capsys):
     assert stability_cli.main(argv) == 2
