@@ -21,6 +21,9 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- /tf, /tf_static and ~/markers (tf.enabled, markers.enabled) -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- only for launch/closed_loop.launch.py (ros2 launch); the nodes do not need them -->
   <exec_depend>launch</exec_depend>
@@ -41,6 +44,7 @@
   <test_depend>python3-mcap-pip</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-yourdfpy-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

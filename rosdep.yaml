@@ -46,3 +46,10 @@ python3-rosbags-pip:
 python3-zstandard:
   debian: [python3-zstandard]
   ubuntu: [python3-zstandard]
+python3-yourdfpy-pip:
+  debian:
+    pip:
+      packages: [yourdfpy]
+  ubuntu:
+    pip:
+      packages: [yourdfpy]

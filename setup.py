@@ -47,13 +47,15 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={PACKAGE: ['core/fmu/c/*.c', 'core/fmu/c/*.h']},
+    package_data={PACKAGE: ['core/fmu/c/*.c', 'core/fmu/c/*.h',
+                            'core/formats/definitions/share/*/msg/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml', 'README.md', 'rosdep.yaml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.csv')
          + glob('config/*.xml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
+        (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -75,6 +77,7 @@ setup(
             'shimmy_play = shimmy_ros.entry:shimmy_play',
             'shimmy_repair = shimmy_ros.entry:shimmy_repair',
             'shimmy_fmu = shimmy_ros.entry:shimmy_fmu',
+            'shimmy_urdf = shimmy_ros.entry:shimmy_urdf',
         ],
     },
 )

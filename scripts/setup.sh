@@ -12,3 +12,5 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall .
 # -P: import the installed copy (not ./shimmy_ros): numba caches per source file
 .venv/bin/python -P -m shimmy_ros.core.precompile --ship
+# tf2_msgs/msg/TFMessage has no wheel: build its type support (a few seconds) so /tf is published
+.venv/bin/python scripts/build_tf2_msgs.py || echo 'setup: no tf2_msgs type support: /tf is recorded only'

@@ -58,6 +58,7 @@ MODULES = {
     'shimmy_play': 'shimmy_ros.ros.play',
     'shimmy_repair': 'shimmy_ros.tools.repair_cli',
     'shimmy_fmu': 'shimmy_ros.tools.fmu_cli',
+    'shimmy_urdf': 'shimmy_ros.tools.urdf_cli',
 }
 
 
@@ -109,3 +110,8 @@ def shimmy_repair() -> int:
 def shimmy_fmu() -> int:
     """``shimmy_fmu``."""
     return run(MODULES['shimmy_fmu'], 'shimmy_fmu')
+
+
+def shimmy_urdf() -> int:
+    """``shimmy_urdf``."""
+    return run(MODULES['shimmy_urdf'], 'shimmy_urdf')

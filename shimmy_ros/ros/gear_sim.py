@@ -51,6 +51,7 @@ from shimmy_ros.ros.node_params import StartupError
 from shimmy_ros.ros.outputs import create_publishers, PeriodOutputs, Reports
 from shimmy_ros.ros.process import EXIT_OK, run_node
 from shimmy_ros.ros.rig import RigLink
+from shimmy_ros.ros.visual import Visualisation
 
 __all__ = ['GearSimNode', 'main', 'message_class', 'StartupError', 'to_qos']
 
@@ -159,12 +160,18 @@ class GearSimNode(Drive, Node):
         self.recorder = Recorder(recorded, library, on_error=lambda m: self.log.error(
             f'recording stopped, the simulation goes on: {m}'))
         self.outputs = PeriodOutputs(publishers, self.recorder)
+        self.visual = Visualisation(self, self.session, self.p, self.recorder, library,
+                                    self.log)
+        self.outputs.visual = self.visual
+        recorded.update(self.visual.recorded())
         self.reports = Reports(publishers, self.recorder, library)
         self.rig_link = None
         if self.session.actuator is not None:
             self.rig_link = RigLink(self, self._sink, self.p, self.lockstep)
             self.ports.append(self.rig_link.port)
         self._names = dict(self.outputs.names)
+        self._names.update({key: self.visual.names[key] for key in msgs.TF_KEYS
+                            if key in self.visual.names})
         for key, port in zip(INPUT_KEYS, self.ports):
             self._names[key] = port.topic_name
             recorded[port.topic_name] = (msgs.TOPICS[key].type_name, msgs.TOPICS[key].qos)
@@ -393,6 +400,7 @@ class GearSimNode(Drive, Node):
         except ShimmyError as exc:
             self.log.error(f'cannot record, the simulation goes on without: {exc}')
             return False
+        self.visual.write_statics(self.now_ns())    # (a new file after the first one)
         if self._profile_bytes is not None:      # the profile in use came from the topic
             self.recorder.write(self._names['runway_profile'], self.now_ns(),
                                 self._profile_bytes)

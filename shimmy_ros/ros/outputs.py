@@ -57,6 +57,8 @@ class PeriodOutputs:
         self._rig = {key: (pub.topic_name, pub.handle) for key, pub in publishers.items()
                      if key in msgs.HIL_OUTPUT_KEYS}
         self._publishers = publishers
+        #: the run's tf and markers (:class:`~shimmy_ros.ros.visual.Visualisation`), if any
+        self.visual = None
 
     @property
     def has_clock(self) -> bool:
@@ -80,6 +82,11 @@ class PeriodOutputs:
             clock = self._clk.encode(stamp_ns)
             self._clock_pub.publish(clock)
             data.append(clock)
+        if self.visual is not None:
+            tf = self.visual.period(stamp_ns, v[_POSITION], v[_FORCE][1])
+            if tf is not None:
+                topics = topics + (tf[0],)
+                data.append(tf[1])
         if rig:
             names = []
             for key, payload in rig:

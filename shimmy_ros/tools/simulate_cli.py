@@ -213,7 +213,7 @@ def _simulate(args) -> int:
         if loop is None:
             published = engine.run(n, progress=bar)
         else:
-            loop.write, loop.clock = engine.write, True
+            loop.write, loop.clock, loop.tf = engine.write, True, engine.tf
             published = 0
             while published < n and not session.diverged:
                 published += loop.run(min(n - published, 1000))

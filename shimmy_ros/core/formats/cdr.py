@@ -40,9 +40,14 @@ class CdrError(ShimmyError, ValueError):
     """Bytes could not be decoded (truncated or not matching the definition)."""
 
 
+#: Definitions shipped with the package, searched last: tf2_msgs/msg/TFMessage, which the
+#: ROS wheels on PyPI do not carry (a ROS install's own definition is found first).
+SHIPPED_DEFINITIONS = Path(__file__).resolve().parent / 'definitions'
+
+
 def _search_prefixes() -> List[Path]:
     prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    for extra in (Path(sys.prefix),):
+    for extra in (Path(sys.prefix), SHIPPED_DEFINITIONS):
         if extra not in prefixes:
             prefixes.append(extra)
     return prefixes

@@ -37,6 +37,8 @@ CLOCK = 'rosgraph_msgs/msg/Clock'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 STRING = 'std_msgs/msg/String'
 IMU = 'sensor_msgs/msg/Imu'
+TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
+MARKER_ARRAY = 'visualization_msgs/msg/MarkerArray'
 
 #: Joint names of ``gear_states``: the five generalised coordinates, then the wheel spin.
 JOINT_NAMES = ('psi', 'delta', 'z_t', 'z_s', 'lambda', 'wheel')
@@ -115,7 +117,20 @@ TOPICS = {
     'yaw_encoder': Topic('sensors/yaw_encoder', JOINT_STATE, STREAM, 'out',
                          'psi quantised to the encoder resolution (rad) and its rate by '
                          'difference (sensors.encoder.enabled)'),
+    'robot_description': Topic('robot_description', STRING, LATCHED, 'out',
+                               "the gear's URDF, from the gear file (tf.enabled)"),
+    'tf_static': Topic('/tf_static', TF_MESSAGE, LATCHED, 'out',
+                       "the URDF's fixed joints, stamped with the first state (tf.enabled)"),
+    'tf': Topic('/tf', TF_MESSAGE, Qos('reliable', 'volatile', 100), 'out',
+                "the URDF's moving joints at gear_states' positions and stamps, and runway -> "
+                'base_link (tf.enabled, tf.rate_hz)'),
+    'markers': Topic('~/markers', MARKER_ARRAY, Qos('reliable', 'volatile', 10), 'out',
+                     'lateral tire force arrow, contact-patch trace, runway profile '
+                     '(markers.enabled)'),
 }
+
+#: Topic keys of the visualisation outputs recorded with a run (tf.enabled).
+TF_KEYS = ('robot_description', 'tf_static', 'tf')
 
 #: Topic keys of the rig's outputs (issue 10), in a run's order.
 HIL_OUTPUT_KEYS = ('actuator_applied', 'imu', 'yaw_encoder')

@@ -190,6 +190,14 @@ class Plant:
         """A starting point for the equilibrium of straight rolling (zeros)."""
         return np.zeros(self.n_states)
 
+    def geometry(self, values: Mapping[str, Any]):
+        """The gear's kinematic tree for a URDF and /tf (a GearModel), or None.
+
+        A plant supplies its own (see :mod:`shimmy_ros.core.geometry.gear`); None: the plant
+        has none, and its gear files get no URDF.
+        """
+        return None
+
     def mode_weights(self, values: Mapping[str, Any]) -> Dict[str, Tuple[int, float]]:
         """Mode families, to label eigenvectors.
 

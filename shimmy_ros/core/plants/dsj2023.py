@@ -122,6 +122,11 @@ class Dsj2023(Plant):
             return model.jacobian(float(v), c)
         return finite_difference_jacobian(self.rhs, x, v, c)
 
+    def geometry(self, values):
+        """The gear's kinematic tree (:func:`shimmy_ros.core.geometry.gear.dsj2023_gear`)."""
+        from shimmy_ros.core.geometry.gear import dsj2023_gear
+        return dsj2023_gear(values)
+
     def mode_weights(self, values):
         """Torsional (psi, sqrt I_z), lateral (delta, sqrt I_x), vertical (z_t, sqrt M_u)."""
         return {'torsional': (int(State.PSI), values['yaw_inertia_kg_m2'] ** 0.5),

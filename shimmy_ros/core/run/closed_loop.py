@@ -84,6 +84,7 @@ class LockstepLoop:
         self._wrench = fl.WrenchEncoder()
         self._clock = fl.ClockEncoder()
         self.clock = False              # also write /clock each period (as the node does)
+        self.tf = None                  # a RunTf: also write /tf (as the node does)
         self._max_command = session.actuator.limits.max_command_nm
 
     def stamp_ns(self) -> int:
@@ -107,6 +108,8 @@ class LockstepLoop:
             if self.clock:
                 out.append(('clock', self._clock.encode(stamp)))
             out.extend(s.rig_messages(stamp))
+            if self.tf is not None:
+                out.extend(self.tf.messages(stamp, v[stepper.POSITION]))
             if self.write is not None:
                 for key, data in out:
                     self.write(key, stamp, data)

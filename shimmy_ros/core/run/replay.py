@@ -34,6 +34,7 @@ from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
 from shimmy_ros.core.formats.inputs import command_from_cdr, profile_from_cdr, speed_from_cdr
 from shimmy_ros.core.formats.mcap_io import RunFile, RunWriter
+from shimmy_ros.core.geometry.tf import RunTf
 from shimmy_ros.core.physics import model, runway
 from shimmy_ros.core.physics.compiled import njit
 from shimmy_ros.core.physics.integrate import sample_profile, Status
@@ -52,7 +53,10 @@ OFFLINE_TOPICS = {'gear_states': '/gear_states', 'tire_wrench': '/tire_wrench',
 RIG_TOPICS = {'actuator_command': '/actuator/command', 'actuator_applied': '/actuator/applied',
               'imu': '/sensors/imu', 'yaw_encoder': '/sensors/yaw_encoder'}
 INPUT_KEYS = ('velocity', 'runway_profile', 'events', 'actuator_command')
-OUTPUT_KEYS = ('gear_states', 'tire_wrench', 'clock') + msgs.HIL_OUTPUT_KEYS
+OUTPUT_KEYS = ('gear_states', 'tire_wrench', 'clock') + msgs.HIL_OUTPUT_KEYS + msgs.TF_KEYS
+#: Topic names of the tf outputs in an offline run (``tf.enabled``).
+TF_TOPICS = {'robot_description': '/robot_description', 'tf_static': '/tf_static',
+             'tf': '/tf'}
 #: Periods integrated and encoded in one block (bounded memory, few Python calls).
 SEGMENT_PERIODS = 8192
 #: Profile kinds rebuilt from the run settings alone; any other carries its points.
@@ -85,9 +89,11 @@ class TimedInput:
         return self.log_ns if self.written_ns is None else self.written_ns
 
 
-def offline_topics(session: GearSession) -> Dict[str, str]:
-    """The topics of an offline run of this session (the rig's when it has one)."""
+def offline_topics(session: GearSession, tf: bool = True) -> Dict[str, str]:
+    """The topics of an offline run of this session (the rig's when it has one; tf's)."""
     topics = dict(OFFLINE_TOPICS)
+    if tf:
+        topics.update(TF_TOPICS)
     if session.rig is not None:
         if session.actuator is not None:
             topics['actuator_command'] = RIG_TOPICS['actuator_command']
@@ -132,6 +138,12 @@ class RunEngine:
         self._states = fl.joint_state_layout()
         self._wrench = fl.wrench_layout()
         self._clocks = fl.clock_layout()
+        #: the run's /robot_description, /tf_static and /tf (None: tf.enabled is false)
+        self.tf: Optional[RunTf] = None
+        if 'tf' in topics and self.node.get('tf.enabled', True):
+            imu = self.node.get('sensors.imu.frame_id', msgs.IMU_FRAME)
+            self.tf = RunTf(session.params, session.period_s, self.node.get('tf.rate_hz', 0.0),
+                            library, [(msgs.IMU_FRAME, imu)])
 
     def stamp_ns(self) -> int:
         return self.epoch_ns + int(round(self.session.sim.time_s * 1e9))
@@ -284,7 +296,14 @@ class RunEngine:
             if self._clock:
                 ids.append(self._ids['clock'])
                 rows.append(self._clocks.encode_many(stamp_ns=stamps))
+            tf = self._tf_rows(stamps, position) if self.tf is not None else None
+            if tf is not None and len(tf[0]) == k:       # /tf every period: in the group
+                ids.append(self._ids['tf'])
+                rows.append(tf[1])
+                tf = None
             self.writer.write_groups(ids, stamps, rows)
+            if tf is not None and len(tf[0]):
+                self.writer.write_groups([self._ids['tf']], tf[0], [tf[1]])
             if s.rig is not None:
                 periods = steps0 // n + np.arange(1, k + 1, dtype=np.int64)
                 for key, i, data in s.rig.messages(periods, stamps, seg.states[:, State.PSI],
@@ -304,6 +323,20 @@ class RunEngine:
             return k + 1, k
         return k, k
 
+    def _tf_rows(self, stamps: np.ndarray, positions: np.ndarray):
+        """(stamps, rows) of the /tf messages of these periods; the statics are written."""
+        due_stamps, rows = [], []
+        for stamp, row in zip(stamps.tolist(), positions.tolist()):
+            for key, data in self.tf.messages(stamp, row):
+                if key == 'tf':
+                    due_stamps.append(stamp)
+                    rows.append(data)
+                else:
+                    self.write(key, stamp, data)
+        size = self.tf.encoder.size
+        return (np.asarray(due_stamps, dtype=np.int64),
+                np.frombuffer(b''.join(rows), dtype=np.uint8).reshape(len(rows), size))
+
     def run_by_period(self, n_periods: int, inputs: Sequence[TimedInput] = (),
                       until_ns: Optional[int] = None) -> int:
         """The period-by-period loop of the node, with the scalar codec (the reference)."""
@@ -322,6 +355,9 @@ class RunEngine:
             if sample is not None:
                 for key, message in msgs.sample_messages(stamp, sample, s.params):
                     self.write(key, stamp, self._codec[key].encode(message))
+                    if key == 'gear_states' and self.tf is not None:
+                        for tf_key, data in self.tf.messages(stamp, message['position']):
+                            self.write(tf_key, stamp, data)
                 for key, data in s.rig_messages(stamp):
                     self.write(key, stamp, data)
                 published += 1

@@ -133,6 +133,18 @@ NODE_PARAMS = [
               '(whole publish periods)', limits=(0.0, 10.0)),
     NodeParam('sensors.encoder.resolution_rad', 2.0 * math.pi / 16384, 'one encoder count, '
               'rad (default: 14 bits a turn)', limits=(1e-9, 0.1)),
+    NodeParam('tf.enabled', True, "publish and record /robot_description (the gear's URDF), "
+              '/tf_static and /tf, as robot_state_publisher would from gear_states'),
+    NodeParam('tf.rate_hz', 0.0, '/tf rate, Hz (0: every period; else rounded to a whole '
+              'number of periods)', limits=(0.0, 1000.0)),
+    NodeParam('markers.enabled', False, 'publish ~/markers (visualization_msgs/MarkerArray): '
+              'lateral tire force arrow, contact-patch trace, runway profile (not recorded)'),
+    NodeParam('markers.rate_hz', 20.0, 'markers rate, Hz (rounded to a whole number of '
+              'periods)', limits=(0.1, 1000.0)),
+    NodeParam('markers.force_scale_m_per_n', 1e-4, 'length of the tire force arrow per '
+              'newton, m/N', limits=(1e-9, 1.0)),
+    NodeParam('markers.trace_points', 500, 'points of the contact-patch trace kept',
+              limits=(2, 100_000)),
 ]
 
 
