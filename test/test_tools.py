@@ -35,7 +35,8 @@ def test_simulated_file_has_the_node_format(unstable_run):
     run = mcap_io.read_run(unstable_run)
     assert run.complete and run.profile == 'ros2'
     assert set(run.channels) == {'/gear_states', '/tire_wrench', '/clock', '/velocity',
-                                 '/runway_profile', '/gear_sim/events'}
+                                 '/runway_profile', '/gear_sim/events', '/robot_description',
+                                 '/tf_static', '/tf'}
     meta = run.run_metadata
     assert meta['mode'] == 'offline' and meta['node_parameters']['velocity.constant_m_s'] == 22.0
     stamps = [t for t, _ in run.channels['/gear_states'].messages]

@@ -170,3 +170,50 @@ def test_a_plant_without_geometry_and_a_bad_file_get_one_line(tmp_path, capsys):
     assert urdf_cli.main([str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'wheel_radius_m' in err[0]
+
+
+def _matrix(q):
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_tf_messages_are_the_urdf_joints_at_the_states_positions():
+    """/tf and /tf_static against yourdfpy's transforms of the same URDF (what rsp does)."""
+    from shimmy_ros.core.geometry.tf import RunTf, static_message, TfEncoder
+    from shimmy_ros.core.physics.parameters import load_parameters
+    values = _gear_values()
+    gear = dsj2023_gear(values)
+    robot = _parsed(gear_urdf(GEAR_FILE))
+    encoder = TfEncoder(gear, wheel_radius_m=values['wheel_radius_m'])
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        positions = rng.uniform(-0.3, 0.3, 6) * [1, 0.1, 0.05, 0.05, 0.05, 100]
+        named = dict(zip(msgs.JOINT_NAMES, positions))
+        robot.update_cfg(named)
+        data = encoder.encode(1_234_567_890_123, positions.tolist())
+        message = encoder.codec.decode(data)
+        assert message == encoder.message(1_234_567_890_123, positions.tolist())
+        transforms = message['transforms']
+        ground = transforms[0]
+        parent, child = ground['header']['frame_id'], ground['child_frame_id']
+        assert (parent, child) == ('runway', 'base_link')
+        assert ground['transform']['translation']['x'] == pytest.approx(
+            named['wheel'] * values['wheel_radius_m'] - gear.contact_x_m)
+        for t in transforms[1:]:
+            assert t['header']['stamp'] == {'sec': 1234, 'nanosec': 567_890_123}
+            want = robot.get_transform(t['child_frame_id'], t['header']['frame_id'])
+            tr, rot = t['transform']['translation'], t['transform']['rotation']
+            assert np.allclose([tr['x'], tr['y'], tr['z']], want[:3, 3], atol=1e-12)
+            assert np.allclose(_matrix([rot[k] for k in 'xyzw']), want[:3, :3], atol=1e-12)
+        assert {t['child_frame_id'] for t in transforms[1:]} == {
+            robot.joint_map[j].child for j in msgs.JOINT_NAMES}
+    static = static_message(gear, 5)['transforms']
+    assert {t['child_frame_id'] for t in static} == {
+        j.child for j in robot.joint_map.values() if j.type == 'fixed'}
+    # the rate: at 100 Hz of 1 ms periods, one /tf in 10; the statics with the first
+    run = RunTf(load_parameters(GEAR_FILE), 0.001, 100.0)
+    keys = [[k for k, _ in run.messages(i, [0.0] * 6)] for i in range(1, 22)]
+    assert keys[0] == ['robot_description', 'tf_static', 'tf']
+    assert [i for i, k in enumerate(keys) if k == ['tf']] == [10, 20]

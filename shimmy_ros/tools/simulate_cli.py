@@ -198,7 +198,7 @@ def _simulate(args) -> int:
         loop = LockstepLoop(session, damper, node['actuator.command_answers'])
     library = MessageLibrary()
     path = args.output or new_run_path(args.out_dir, PROG)
-    topics = offline_topics(session)
+    topics = offline_topics(session, tf=bool(node['tf.enabled']))
     extra = {'gear_file': str(gear_file), 'overrides': list(args.overrides)}
     if loop is not None:
         extra['damper'] = {'gain_nm_s_per_rad': args.damper_gain,
