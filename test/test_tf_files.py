@@ -64,3 +64,27 @@ def test_offline_tf_is_read_back_and_resimulated_byte_for_byte(tmp_path, extra, 
 def test_tf_off_writes_no_tf(tmp_path):
     run = _simulate(tmp_path / 'off.mcap', '--node-param', 'tf.enabled=false')
     assert not set(TF_TOPICS) & set(run.channels)
+
+
+def test_periods_whose_topics_change_are_all_recorded(tmp_path):
+    """A period with another set of topics (/tf at half the rate) starts a new batch.
+
+    Before the fix its messages went to the flushed batch's list and were lost.
+    """
+    from shimmy_ros.core.formats.cdr import MessageLibrary
+    from shimmy_ros.core.formats.mcap_io import Recorder
+    library = MessageLibrary()
+    clock = library.codec(msgs.CLOCK)
+    recorder = Recorder({'/a': (msgs.CLOCK, msgs.STREAM), '/b': (msgs.CLOCK, msgs.STREAM)},
+                        library)
+    path = recorder.start(tmp_path, {'note': 'test'})
+    for k in range(1, 41):
+        data = clock.encode(msgs.clock(k))
+        if k % 2:
+            recorder.write_period(('/a', '/b'), k, data, data)
+        else:
+            recorder.write_period(('/a',), k, data)
+    recorder.stop()
+    run = mcap_io.read_run(path)
+    assert [t for t, _ in run.channels['/a'].messages] == list(range(1, 41))
+    assert [t for t, _ in run.channels['/b'].messages] == list(range(1, 41, 2))

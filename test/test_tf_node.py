@@ -107,6 +107,20 @@ def test_every_frame_resolves_stamps_are_the_states_and_files_replay(run, tmp_pa
                             abs_tol=1e-15)
         z_s = state['position'][msgs.JOINT_NAMES.index('z_s')]
         assert t[msgs.GEAR_FRAME]['translation']['z'] == z_s
+    # markers: the arrow is F_R (tire_wrench force.y) at 1e-4 m/N, from the contact patch
+    wrench = {msgs.stamp_to_ns(m['header']['stamp']): m['wrench']['force']['y']
+              for _, m in recorded.decoded(probe.topic('tire_wrench'))}
+    checked = 0
+    for _, message in got['markers']:
+        arrow, trace, profile = message['markers']
+        assert (arrow['ns'], trace['ns'], profile['ns']) == ('tire_force', 'contact_trace',
+                                                             'runway_profile')
+        stamp = msgs.stamp_to_ns(arrow['header']['stamp'])
+        if stamp in wrench:
+            assert arrow['points'][1]['y'] == wrench[stamp] * 1e-4
+            checked += 1
+        assert trace['points'] and all(p['z'] == 0.0 for p in profile['points'])   # flat
+    assert checked > 0
     with AnyReader([path]) as reader:                        # an independent reader
         tf = [c for c in reader.connections if c.topic == '/tf']
         assert tf and tf[0].msgtype == 'tf2_msgs/msg/TFMessage'
@@ -121,3 +135,43 @@ def test_every_frame_resolves_stamps_are_the_states_and_files_replay(run, tmp_pa
     again = mcap_io.read_run(out)
     for topic in ('/tf', '/tf_static', f'{probe.ns}/robot_description'):
         assert again.channels[topic].messages == recorded.channels[topic].messages, topic
+
+
+def _file_stamps(tmp_path, ns):
+    runs = [mcap_io.read_run(p) for p in sorted((tmp_path / 'runs').glob('*.mcap'))]
+    (run,) = [r for r in runs if f'{ns}/gear_states' in r.channels]
+    states = [msgs.stamp_to_ns(m['header']['stamp'])
+              for _, m in run.decoded(f'{ns}/gear_states')]
+    tf = [{msgs.stamp_to_ns(t['header']['stamp']) for t in m['transforms']}
+          for _, m in run.decoded('/tf')]
+    return states, tf
+
+
+def test_tf_stamps_are_the_states_as_fast_as_possible_and_on_an_external_clock(run, tmp_path):
+    node, probe = run('as_fast_as_possible:=true', 'duration_s:=0.5',
+                      'publish_rate_hz:=200.0', 'tf.rate_hz:=100.0')
+    assert node.proc.wait(60) == 0
+    states, tf = _file_stamps(tmp_path, probe.ns)
+    assert len(states) == 100 and tf == [{s} for s in states[::2]]
+
+    node, probe = run('use_sim_time:=true', 'publish_rate_hz:=200.0')
+    node_states = probe.subscribe('gear_states')
+    probe.wait_matched('clock')
+
+    def last():
+        return msgs.stamp_to_ns(node_states[-1][1]['header']['stamp']) if node_states else None
+    t = 1000 * 10 ** 9
+    while not node_states:                      # until the node takes its first /clock
+        t += 5_000_000
+        probe.publish('clock', msgs.clock(t))
+        probe.spin_for(0.02)
+    t = last()
+    for _ in range(30):                         # then one period (5 ms) of /clock at a time
+        t += 5_000_000
+        probe.publish('clock', msgs.clock(t))
+        probe.spin_until(lambda: last() == t, 10.0, f'the state stamped {t}')
+    end = t
+    assert node.stop() == 0
+    states, tf = _file_stamps(tmp_path, probe.ns)
+    assert states and states[-1] == end and all(s > 1000 * 10 ** 9 for s in states)
+    assert tf == [{s} for s in states]

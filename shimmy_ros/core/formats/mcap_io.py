@@ -665,6 +665,7 @@ class Recorder:
         stamps = self._batch_stamps
         if stamps and (topics != self._batch_topics or log_time_ns < stamps[-1]):
             self.flush_batch()
+            stamps = self._batch_stamps         # (a new list: the period starts a batch)
         if not stamps:
             self._batch_topics = topics
             self._batch_data = [[] for _ in topics]
