@@ -147,13 +147,7 @@ def _file_stamps(tmp_path, ns):
     return states, tf
 
 
-def test_tf_stamps_are_the_states_as_fast_as_possible_and_on_an_external_clock(run, tmp_path):
-    node, probe = run('as_fast_as_possible:=true', 'duration_s:=0.5',
-                      'publish_rate_hz:=200.0', 'tf.rate_hz:=100.0')
-    assert node.proc.wait(60) == 0
-    states, tf = _file_stamps(tmp_path, probe.ns)
-    assert len(states) == 100 and tf == [{s} for s in states[::2]]
-
+def test_tf_stamps_are_the_states_on_an_external_clock(run, tmp_path):
     node, probe = run('use_sim_time:=true', 'publish_rate_hz:=200.0')
     node_states = probe.subscribe('gear_states')
     probe.wait_matched('clock')
@@ -175,3 +169,36 @@ def test_tf_stamps_are_the_states_as_fast_as_possible_and_on_an_external_clock(r
     states, tf = _file_stamps(tmp_path, probe.ns)
     assert states and states[-1] == end and all(s > 1000 * 10 ** 9 for s in states)
     assert tf == [{s} for s in states]
+
+
+def test_without_a_tf2_msgs_type_support_tf_is_recorded_not_published(tmp_path):
+    """The pip fallback: tf2_msgs hidden, the node says so in one line and records /tf.
+
+    As fast as possible, at tf.rate_hz 100 of 200 Hz: every other state's stamp.
+    """
+    import subprocess
+    import sys
+    from conftest import REPO
+    from rosutil import node_env
+    hidden = tmp_path / 'hide' / 'tf2_msgs'
+    hidden.mkdir(parents=True)
+    (hidden / '__init__.py').write_text("raise ImportError('no tf2_msgs here')\n")
+    env = node_env()
+    env['PYTHONPATH'] = f'{hidden.parent}:{env.get("PYTHONPATH", REPO)}'
+    done = subprocess.run(
+        [sys.executable, '-m', 'shimmy_ros.ros.gear_sim', '--ros-args', '-r',
+         f'__ns:=/hide{id(tmp_path) % 10000}', '-p', 'as_fast_as_possible:=true',
+         '-p', 'duration_s:=0.5', '-p', 'publish_rate_hz:=200.0', '-p', 'tf.rate_hz:=100.0',
+         '-p', f'record_dir:={tmp_path / "runs"}'],
+        env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = [line for line in (done.stdout + done.stderr).splitlines()
+             if 'no type support' in line]
+    assert len(lines) == 1 and '/tf and /tf_static are recorded but not published' in lines[0]
+    (path,) = sorted((tmp_path / 'runs').glob('*.mcap'))
+    run = mcap_io.read_run(path)
+    states = [t for t, _ in run.channels[f'/hide{id(tmp_path) % 10000}/gear_states'].messages]
+    tf = [{msgs.stamp_to_ns(t['header']['stamp']) for t in m['transforms']}
+          for _, m in run.decoded('/tf')]
+    assert len(states) == 100 and tf == [{s} for s in states[::2]]
+    assert len(run.channels['/tf_static'].messages) == 1

@@ -206,11 +206,16 @@ def main(argv=None) -> int:
                            f'{", ".join(brief(t) for t in list(run.channels)[:20])})')
         return EXIT_REFUSED
     classes = {}
-    for topic in topics:
+    for topic in list(topics):
         type_name = run.channels[topic].type_name
         try:
             classes[topic] = message_class(type_name)
         except (ImportError, AttributeError, ValueError):
+            if not args.topics:             # all topics: play those this machine can publish
+                say(PROG, 'warning', f'topic {brief(topic)} is not played: its type '
+                                     f'{brief(type_name)} is not installed here')
+                topics.remove(topic)
+                continue
             say(PROG, 'error', f'topic {brief(topic)} has type {brief(type_name)}, which is not '
                                f'an installed ROS message type')
             return EXIT_REFUSED

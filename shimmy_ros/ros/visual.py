@@ -17,18 +17,14 @@ from shimmy_ros.core.geometry.tf import RunTf
 from shimmy_ros.ros.interfaces import message_class, to_qos
 
 
-def _publisher(node, key: str, log):
-    topic = msgs.TOPICS[key]
+def _importable(type_name: str) -> bool:
+    """True when the message class of ``type_name`` imports with a type support."""
     try:
-        cls = message_class(topic.type_name)
+        cls = message_class(type_name)
         cls.__class__.__import_type_support__()
-        if cls.__class__._TYPE_SUPPORT is None:
-            raise ImportError(topic.type_name)
+        return cls.__class__._TYPE_SUPPORT is not None
     except (ImportError, AttributeError):
-        log.warning(f'{topic.type_name} has no type support here: {topic.name} is recorded '
-                    f'but not published (build it: python scripts/build_tf2_msgs.py)')
-        return None
-    return node.create_publisher(cls, topic.name, to_qos(topic.qos))
+        return False
 
 
 class Visualisation:
@@ -46,8 +42,16 @@ class Visualisation:
             self._pubs['robot_description'] = node.create_publisher(
                 message_class(msgs.STRING), msgs.TOPICS['robot_description'].name,
                 to_qos(msgs.TOPICS['robot_description'].qos))
+            tf_ok = _importable(msgs.TF_MESSAGE)
+            if not tf_ok:
+                log.warning(f'{msgs.TF_MESSAGE} has no type support here: /tf and /tf_static '
+                            f'are recorded but not published (build it: python '
+                            f'scripts/build_tf2_msgs.py)')
             for key in ('tf_static', 'tf'):
-                self._pubs[key] = _publisher(node, key, log)
+                topic = msgs.TOPICS[key]
+                self._pubs[key] = node.create_publisher(
+                    message_class(topic.type_name), topic.name, to_qos(topic.qos)) \
+                    if tf_ok else None
             self._pubs['robot_description'].publish(self.tf.description)
         self.markers: Optional[MarkerMaker] = None
         if settings['markers.enabled']:
