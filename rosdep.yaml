@@ -60,3 +60,10 @@ python3-websockets-pip:
   ubuntu:
     pip:
       packages: [websockets]
+python3-yourdfpy-pip:
+  debian:
+    pip:
+      packages: [yourdfpy]
+  ubuntu:
+    pip:
+      packages: [yourdfpy]

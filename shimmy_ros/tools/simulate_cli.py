@@ -217,7 +217,7 @@ def _simulate(args) -> int:
         loop = LockstepLoop(session, damper, node['actuator.command_answers'])
     library = MessageLibrary()
     path = args.output or new_run_path(args.out_dir, PROG)
-    topics = offline_topics(session)
+    topics = offline_topics(session, tf=bool(node['tf.enabled']))
     extra = {'gear_file': str(gear_file), 'overrides': list(args.overrides)}
     if loop is not None:
         extra['damper'] = {'gain_nm_s_per_rad': args.damper_gain,
@@ -234,7 +234,7 @@ def _simulate(args) -> int:
         if loop is None:
             published = engine.run(n, progress=bar)
         else:
-            loop.write, loop.clock = engine.write, True
+            loop.write, loop.clock, loop.tf = engine.write, True, engine.tf
             loop.fault_sink = engine.write_fault_events
             published = 0
             while published < n and not session.diverged:
@@ -277,7 +277,7 @@ def _simulate_live(args, session, node, writer, topics, library, loop, n) -> int
     try:
         engine = RunEngine(session, node, 0, tee, topics, library)
         if loop is not None:
-            loop.write, loop.clock = engine.write, True
+            loop.write, loop.clock, loop.tf = engine.write, True, engine.tf
             loop.fault_sink = engine.write_fault_events
         view = live.LiveView(PROG, list(tee.specs.values()), args.foxglove, args.foxglove_rate)
         view.wait()

@@ -222,6 +222,10 @@ class Dsj2023(Plant):
         y = model.outputs(np.asarray(x, dtype=float), 0.0, c)
         return np.array([y[model.Output.LATERAL_FORCE], y[model.Output.VERTICAL_FORCE],
                          y[model.Output.STRUT_MOMENT]])
+    def geometry(self, values):
+        """The gear's kinematic tree (:func:`shimmy_ros.core.geometry.gear.dsj2023_gear`)."""
+        from shimmy_ros.core.geometry.gear import dsj2023_gear
+        return dsj2023_gear(values)
 
     def mode_weights(self, values):
         """Torsional (psi, sqrt I_z), lateral (delta, sqrt I_x), vertical (z_t, sqrt M_u)."""

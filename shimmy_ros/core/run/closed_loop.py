@@ -87,6 +87,7 @@ class LockstepLoop:
         #: Called with the stamp before each period when the scenario started or ended
         #: events in it (RunEngine.write_fault_events); None: they are dropped.
         self.fault_sink: Optional[Callable[[int], None]] = None
+        self.tf = None                  # a RunTf: also write /tf (as the node does)
         self._max_command = session.actuator.limits.max_command_nm
 
     def stamp_ns(self) -> int:
@@ -116,6 +117,8 @@ class LockstepLoop:
             if self.clock:
                 out.append(('clock', self._clock.encode(stamp)))
             out.extend(s.rig_messages(stamp))
+            if self.tf is not None:
+                out.extend(self.tf.messages(stamp, v[stepper.POSITION]))
             if self.write is not None:
                 for key, data in out:
                     self.write(key, stamp, data)
