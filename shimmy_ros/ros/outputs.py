@@ -88,7 +88,7 @@ class PeriodOutputs:
             self._clock_pub.publish(clock)
             data.append(clock)
         if self.visual is not None:
-            tf = self.visual.period(stamp_ns, v[_POSITION], v[_FORCE][1])
+            tf = self.visual.period(stamp_ns, v[position], v[force][1])
             if tf is not None:
                 topics = topics + (tf[0],)
                 data.append(tf[1])

@@ -222,6 +222,7 @@ class Dsj2023(Plant):
         y = model.outputs(np.asarray(x, dtype=float), 0.0, c)
         return np.array([y[model.Output.LATERAL_FORCE], y[model.Output.VERTICAL_FORCE],
                          y[model.Output.STRUT_MOMENT]])
+
     def geometry(self, values):
         """The gear's kinematic tree (:func:`shimmy_ros.core.geometry.gear.dsj2023_gear`)."""
         from shimmy_ros.core.geometry.gear import dsj2023_gear
