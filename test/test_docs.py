@@ -192,13 +192,20 @@ def test_the_link_check_finds_a_missing_file_and_a_missing_anchor(tmp_path):
     assert checked == 5 and len(broken) == 3, broken
 
 
-def test_the_readme_figure_is_a_png_in_docs_drawn_by_a_script_of_the_repository():
+def test_the_readme_figures_are_pngs_in_docs_drawn_by_the_repository():
+    # each is drawn by a script the README names, or by a command of the README itself
     readme = (REPO / 'README.md').read_text()
-    (image,) = re.findall(r'!\[[^\]]*\]\(([^)]+)\)', readme)
-    assert image.startswith('docs/') and image.endswith('.png')
-    assert (REPO / image).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    script = re.search(r'`(scripts/[\w.]+\.py)` draws this figure', readme).group(1)
-    assert Path(image).name in (REPO / script).read_text()
+    images = re.findall(r'!\[[^\]]*\]\(([^)]+)\)', readme)
+    assert len(images) >= 2
+    scripts = re.findall(r'`(scripts/[\w.]+\.py)` draws this figure', readme)
+    assert scripts
+    drawn_by = ''.join((REPO / script).read_text() for script in scripts)
+    commands = '\n'.join(re.findall(r'```bash\n(.*?)```', readme, re.S))
+    for image in images:
+        assert image.startswith('docs/') and image.endswith('.png'), image
+        assert (REPO / image).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', image
+        name = Path(image).name
+        assert name in drawn_by or f'--chart-file {name}' in commands, image
 
 
 def test_no_page_points_outside_the_package():
