@@ -13,6 +13,7 @@ from shimmy_ros.core.plants.base import Parameter, Plant, PlantGear, Quantity
 from shimmy_ros.core.plants.dsj2023 import Dsj2023
 from shimmy_ros.core.plants.somieski1997 import Somieski1997
 from shimmy_ros.core.plants.thota2009 import Thota2009
+from shimmy_ros.core.plants.thota_hopfdata import ThotaHopfdata
 from shimmy_ros.core.plants.towed_wheel import TowedWheel
 
 __all__ = ['DEFAULT_PLANT', 'from_recorded', 'get', 'load_file', 'load_gear', 'names',
@@ -24,7 +25,7 @@ DEFAULT_PLANT = 'dsj2023'
 MODEL_KEY = 'model'
 
 _PLANTS: Dict[str, Plant] = {p.name: p for p in (Dsj2023(), Thota2009(), Somieski1997(),
-                                                 TowedWheel())}
+                                                 TowedWheel(), ThotaHopfdata())}
 
 
 def names():
