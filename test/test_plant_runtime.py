@@ -109,13 +109,13 @@ def test_a_plant_run_resimulates_byte_for_byte(tmp_path):
         assert second.channels[topic].messages == first.channels[topic].messages
 
 
-def test_report_reads_a_plant_run_and_refuses_one_without_a_speed(tmp_path, capsys):
+def test_report_reads_a_plant_run_and_one_without_a_wheel_joint(tmp_path, capsys):
     code, path = _simulate(tmp_path, 'thota2009', 25.0, 3.0, rate=200.0)
     assert code == 0 and report_cli.main([str(path)]) == 0
     assert 'unknown' not in capsys.readouterr().out
-    code, path = _simulate(tmp_path, 'towed_wheel', 3.0, 0.2)
-    assert code == 0 and report_cli.main([str(path)]) == 2
-    assert "'wheel'" in capsys.readouterr().err
+    code, path = _simulate(tmp_path, 'towed_wheel', 3.0, 0.2)     # its speed: the schedule
+    assert code == 0 and report_cli.main([str(path)]) == 0
+    assert 'speed 3.0-3.0 m/s' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize('extra, words', [
@@ -189,7 +189,7 @@ def test_study_of_the_towed_wheel_finds_its_closed_form_boundary(tmp_path):
 
 
 def test_study_of_a_plant_refuses_what_only_the_default_model_computes(tmp_path, capsys):
-    assert _study(tmp_path, '[{limit_cycle_amplitude: {speed_m_s: 20.0}}]') == 2
+    assert _study(tmp_path, '[{time_domain: {speed: {constant_m_s: 20.0}}}]') == 2
     assert 'batch kernels' in capsys.readouterr().err
 
 

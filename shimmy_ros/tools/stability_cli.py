@@ -28,7 +28,7 @@ from shimmy_ros.core.analysis.continuation import friction
 from shimmy_ros.core.errors import ConvergenceError, ShimmyError
 from shimmy_ros.core.physics.parameters import (
     apply_overrides, default_parameter_file, field_info, field_names, load_parameters)
-from shimmy_ros.tools import chart_report
+from shimmy_ros.tools import chart_report, plant_stability_report
 from shimmy_ros.tools.common import number, numbers, Parser, run_tool, say
 
 EPILOG = """examples:
@@ -118,8 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='two-parameter chart instead: Hopf curves in (V, NAME), their '
                         'codimension-two points and the regions; writes a PNG')
     parser.add_argument('--model', choices=plants.names(), default=None,
-                        help='the plant of --chart when the gear file names none (default '
-                        f'{plants.DEFAULT_PLANT}; the other analyses read {plants.DEFAULT_PLANT})')
+                        help='the plant when the gear file names none (default '
+                        f'{plants.DEFAULT_PLANT}; its shipped values without a file)')
     parser.add_argument('--chart-speeds', type=chart_report.parse_speed_range, default=None,
                         metavar='MIN:MAX', help='speed range of --chart, m/s (default 0.5 to '
                         '--max-speed)')
@@ -351,6 +351,26 @@ def main(argv=None) -> int:
     return run_tool('shimmy_stability', lambda: _main(build_parser().parse_args(argv)))
 
 
+def _interface_plant(args):
+    """(plant, values, file) of a plant analysed through the plant interface, or None.
+
+    None for a plant with the compiled kernels of the 5-DOF analyses (``batch_kernels``):
+    the path below, whose loader also reports a file that cannot be read.
+    """
+    if args.params is None and args.model is None:
+        return None
+    try:
+        plant, values = plants.load_file(args.params, args.model)
+    except (ShimmyError, ValueError):
+        if args.model is None or plants.get(args.model).batch_kernels:
+            return None
+        raise
+    if plant.batch_kernels:
+        return None
+    where = str(args.params) if args.params is not None else f'the shipped {plant.name} values'
+    return plant, values, where
+
+
 def _main(args) -> int:
     if args.chart is not None:
         try:
@@ -358,9 +378,12 @@ def _main(args) -> int:
         except (ShimmyError, ValueError) as exc:
             say('shimmy_stability', 'error', exc)
             return 2
-    if args.model is not None and args.model != plants.DEFAULT_PLANT:
-        say('shimmy_stability', 'error', f'--model {args.model} needs --chart (the other '
-            f'analyses are of the {plants.DEFAULT_PLANT} gear)')
+    try:
+        other = _interface_plant(args)
+        if other is not None:
+            return plant_stability_report.run(args, *other)
+    except (ShimmyError, ValueError) as exc:
+        say('shimmy_stability', 'error', exc)
         return 2
     try:
         path = args.params if args.params is not None else default_parameter_file()

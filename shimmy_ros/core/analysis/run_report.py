@@ -22,7 +22,7 @@ import numpy as np
 from shimmy_ros.core import plants
 from shimmy_ros.core.analysis import oscillation
 from shimmy_ros.core.analysis import verdict as verdicts
-from shimmy_ros.core.errors import RunFileError, ShimmyError
+from shimmy_ros.core.errors import brief, RunFileError, ShimmyError
 from shimmy_ros.core.formats import fixed_layout as fl
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
@@ -84,6 +84,10 @@ class _Channel:
         self.ordered = True
         self.error: Optional[str] = None
         self.diverged = False
+        #: gear states without a ``wheel`` joint (their speed comes from the metadata)
+        self.no_wheel = False
+        #: events that change the speed source or the time base (speed_of_schedule)
+        self.speed_events: List[str] = []
         self.faults: List[Tuple[int, str, str]] = []    # (log ns, start/end, fault name)
 
     def add(self, log: np.ndarray, seq: np.ndarray, **columns: np.ndarray) -> None:
@@ -116,7 +120,7 @@ class _Channel:
 
 
 _WANTED = (msgs.JOINT_STATE, msgs.WRENCH_STAMPED, msgs.CLOCK, msgs.DIAGNOSTIC_ARRAY,
-           msgs.STRING)
+           msgs.STRING, msgs.TWIST_STAMPED)
 
 
 def _joint_states(channel: _Channel, batch, select: np.ndarray, codec) -> None:
@@ -139,10 +143,11 @@ def _joint_states(channel: _Channel, batch, select: np.ndarray, codec) -> None:
             names = m['name']
             stamps[k] = msgs.stamp_to_ns(m['header']['stamp'])
             # a plant without lateral bending has none (delta = 0); without a wheel joint
-            # the message does not carry the speed the report needs: refused, named
+            # the speed is the run's recorded schedule (NaN here: speed_of_schedule)
             values[k] = (m['position'][names.index('psi')],
                          m['position'][names.index('delta')] if 'delta' in names else 0.0,
-                         m['velocity'][names.index('wheel')])
+                         m['velocity'][names.index('wheel')] if 'wheel' in names else math.nan)
+            channel.no_wheel = channel.no_wheel or 'wheel' not in names
         except (ShimmyError, ValueError, IndexError) as exc:
             channel.error = channel.error or f'a {msgs.JOINT_STATE} message is not a gear ' \
                 f'state ({type(exc).__name__}: {exc})'
@@ -193,6 +198,13 @@ def _events(channel: _Channel, batch, select: np.ndarray, codec) -> None:
             event = json.loads(codec.decode(batch.payload(k))['data'])
         except (ShimmyError, ValueError, RecursionError, TypeError):
             continue
+        if isinstance(event, dict) and event.get('event') in SPEED_EVENTS and \
+                len(channel.speed_events) < MAX_FAULTS and (
+                    event['event'] != 'parameters' or any(
+                        str(key).startswith('velocity') for key in (
+                            event.get('changes') if isinstance(event.get('changes'), dict)
+                            else {'velocity': None}))):
+            channel.speed_events.append(event['event'])
         channel.diverged = channel.diverged or (
             isinstance(event, dict) and event.get('event') == 'diverged')
         if isinstance(event, dict) and event.get('event') in ('fault_start', 'fault_end') \
@@ -281,10 +293,75 @@ def _roles(path: Path, scan, channels, report):
     if states.error:
         raise RunFileError(f'{path}: {states.error}')
     radius = _radius(meta)
-    if radius is None and meta:
+    if states.no_wheel:
+        _check_schedule(path, meta, channels, topics)
+    elif radius is None and meta:
         message = f'{path}: its metadata has no usable wheel_radius_m: speeds are wheel rates'
         report(message) if report is not None else warnings.warn(message, TruncatedRunWarning)
     return meta, topics, states, radius
+
+
+#: Events after which the recorded start schedule no longer gives a run's speed (a
+#: ``parameters`` event counts when it changes a ``velocity*`` setting).
+SPEED_EVENTS = ('parameters', 'reset', 'timebase')
+
+
+def speed_schedule(meta: Dict[str, Any]):
+    """(SpeedSchedule, epoch ns) of the run's start (its metadata's ``start``), or None.
+
+    An external speed held at the start (``external_speed_m_s``) is a constant schedule.
+    """
+    from shimmy_ros.core.run.session import SpeedSchedule
+    start = meta.get('start')
+    if not isinstance(start, dict) or not isinstance(start.get('schedule'), dict):
+        return None
+    try:
+        schedule = SpeedSchedule(**start['schedule'])
+        external = start.get('external_speed_m_s')
+        if external is not None:
+            schedule = dataclasses.replace(schedule, kind='constant',
+                                           constant_m_s=float(external))
+    except (ShimmyError, TypeError, ValueError):
+        return None
+    epoch = meta.get('epoch_ns', 0)
+    return schedule, int(epoch) if isinstance(epoch, int) and not isinstance(epoch, bool) \
+        else 0
+
+
+def _check_schedule(path, meta, channels, topics) -> None:
+    """Refuse (one line) a run without a wheel joint whose speed the schedule does not give."""
+    gear = meta.get('gear_parameters')
+    plant = gear.get('model') if isinstance(gear, dict) else None
+    what = f'{path}: its gear_states have no wheel joint (model {brief(plant)})'
+    found = speed_schedule(meta)
+    if found is None:
+        raise RunFileError(f'{what} and its metadata records no start speed schedule: no '
+                           'speed to report')
+    velocity = _choose(channels, topics, 'velocity', by_type=False)
+    if velocity is not None and velocity.count:
+        raise RunFileError(f'{what} and {velocity.count} velocity messages set its speed: '
+                           'the report reads the speed of such a run only from its schedule')
+    events = _choose(channels, topics, 'events', by_type=False)
+    moved = [] if events is None else [
+        e for e in events.speed_events if found[0].kind != 'constant' or e == 'parameters']
+    if moved:
+        raise RunFileError(f'{what} and a {moved[0]!r} event changed its speed schedule or '
+                           'time base: the report reads the speed only from the start schedule')
+
+
+def speed_of_schedule(columns: Dict[str, np.ndarray], scale: float,
+                      schedule) -> np.ndarray:
+    """The speed of each gear state: wheel rate x radius, or the schedule where NaN.
+
+    Gear states without a ``wheel`` joint (plants without a wheel radius) carry NaN; their
+    speed is the recorded start schedule at the state's simulated time (stamp - epoch).
+    """
+    speed = columns['wheel'] * scale
+    gaps = np.isnan(speed)
+    if schedule is not None and gaps.any():
+        sched, epoch = schedule
+        speed[gaps] = sched.speeds_at((columns['stamp'][gaps] - epoch).astype(float) * 1e-9)
+    return speed
 
 
 def _radius(meta) -> Optional[float]:
@@ -322,7 +399,7 @@ def load_series(path: Path, library: Optional[MessageLibrary] = None,
     meta, topics, states, radius = _roles(path, scan, channels, report)
     columns = states.sorted_columns()
     t = columns['stamp'].astype(float) * 1e-9
-    speed = columns['wheel'] * (radius or 1.0)
+    speed = speed_of_schedule(columns, radius or 1.0, speed_schedule(meta))
     wrench = _choose(channels, topics, 'tire_wrench')
     force = wrench.sorted_columns()['force'] if wrench is not None and wrench.count else \
         np.zeros(0)
@@ -410,6 +487,7 @@ def summarize_file(path: Path, library: Optional[MessageLibrary] = None,
                                            by_type=key in ('gear_states', 'tire_wrench'))
                               for key in _ROLES}
             fixed['scale'] = _radius(meta) or 1.0
+            fixed['schedule'] = speed_schedule(meta)
             fixed['t0'] = None
         for key, channel in fixed['roles'].items():
             if channel is None or not channel.columns or not channel.ordered:
@@ -421,7 +499,8 @@ def summarize_file(path: Path, library: Optional[MessageLibrary] = None,
                     fixed['t0'] = float(columns['stamp'][0]) * 1e-9
                 fixed['last_stamp'] = int(columns['stamp'][-1])
                 reduction.states(columns['stamp'].astype(float) * 1e-9 - fixed['t0'],
-                                 columns['psi'], columns['wheel'] * fixed['scale'])
+                                 columns['psi'], speed_of_schedule(columns, fixed['scale'],
+                                                                   fixed['schedule']))
             elif key == 'tire_wrench':
                 reduction.force(columns['force'])
             elif key == 'actuator_command':
@@ -479,7 +558,9 @@ def _two_passes(path: Path, library: MessageLibrary, report) -> Dict[str, Any]:
     first_stamp, last = ends[state_id]
     diverged = _diverged(channels, topics, meta, float(last['stamp']) * 1e-9)
     scale = radius or 1.0
-    reduction, measurements = _reduction(float(last['wheel']) * scale)
+    schedule = speed_schedule(meta)
+    reduction, measurements = _reduction(float(speed_of_schedule(
+        {k: np.array([last[k]]) for k in ('wheel', 'stamp')}, scale, schedule)[0]))
     t0 = float(first_stamp) * 1e-9
 
     def feed(scan, channels):
@@ -492,7 +573,7 @@ def _two_passes(path: Path, library: MessageLibrary, report) -> Dict[str, Any]:
             columns = channel.sorted_columns()
             if key == 'gear_states':
                 reduction.states(columns['stamp'].astype(float) * 1e-9 - t0, columns['psi'],
-                                 columns['wheel'] * scale)
+                                 speed_of_schedule(columns, scale, schedule))
             elif key == 'tire_wrench':
                 reduction.force(columns['force'])
             elif not channel.error and key == 'actuator_command':

@@ -489,11 +489,14 @@ class LimitCycleAmplitude(Quantity):
     point, freeplay or dry friction) and folds back is followed past the speed too. Every
     crossing of the speed by the branch is solved exactly there by shooting
     (:func:`limit_cycles.find_limit_cycle`); the largest stable cycle is reported (the
-    shimmy a disturbance settles into), else the largest unstable one.
+    shimmy a disturbance settles into), else the largest unstable one. A plant without the
+    dsj2023 kernels takes the same steps through the plant interface
+    (:func:`shimmy_ros.core.analysis.continuation.cycles.continue_branch` and
+    :func:`~shimmy_ros.core.analysis.continuation.cycles.cycles_at`); its amplitude is that
+    of the plant's amplitude state (psi for the plants shipped).
     """
 
     name = 'limit_cycle_amplitude'
-    needs_batch_kernels = True
     description = 'shimmy limit cycle at a speed (continuation from the Hopf point, shooting)'
     uses_critical = True
     #: The branch is continued to this factor times max(speed, V_c), plus 0.5 m/s.
@@ -552,11 +555,42 @@ class LimitCycleAmplitude(Quantity):
             return 'runaway', None
         return 'none', None
 
+    def plant_cycle(self, plant, gear, critical_m_s: float, lowest_m_s: float):
+        """(status, amplitude, frequency) at the speed for a plant's gear (generic cycles)."""
+        from shimmy_ros.core.analysis.continuation import cycles
+        v = self.speed_m_s
+        if not math.isfinite(critical_m_s):
+            return 'none', math.nan, math.nan
+        limit = self.BRANCH_MARGIN * max(v, critical_m_s) + 0.5
+        try:
+            branch = cycles.continue_branch(plant, gear.values, critical_m_s,
+                                            (lowest_m_s, limit))
+            found = cycles.cycles_at(plant, gear.values, branch, [v])
+        except ConvergenceError:
+            return 'failed', math.nan, math.nan
+        stable = [c for c in found if c.stable]
+        if stable or found:
+            best = max(stable or found, key=lambda c: c.amplitude)
+            return ('stable' if best.stable else 'unstable'), best.amplitude, \
+                best.frequency_hz
+        limits = dict(plant.runaway_limits)
+        cap = limits.get(plant.amplitude_state, math.inf)
+        if any(c.amplitude > cap for c in branch.cycles):
+            return 'runaway', math.nan, math.nan
+        return 'none', math.nan, math.nan
+
     def compute(self, chunk: Chunk) -> Dict[str, Any]:
         crit = chunk.critical()
         amplitude, frequency, status = [], [], []
         for row, params in enumerate(chunk.params):
             vc = crit.speed_m_s[row] if crit.onset[row] == Onset.FOUND else math.nan
+            if not chunk.plant.batch_kernels:
+                state, amp, freq = self.plant_cycle(chunk.plant, params, vc,
+                                                    float(chunk.speed_range_m_s[0]))
+                status.append(state)
+                amplitude.append(amp)
+                frequency.append(freq)
+                continue
             state, cyc = self.cycle(params, vc)
             status.append(state)
             amplitude.append(cyc.psi_amplitude_rad if cyc is not None else math.nan)

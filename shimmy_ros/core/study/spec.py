@@ -219,7 +219,7 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
             raise SpecError(opt.join('quantities', i), f'{q.name} is computed by the compiled '
                             f'batch kernels of the dsj2023 model; plant {plant.name!r} has the '
                             f'linear quantities (critical_velocity, onset_mode, '
-                            f'spectral_abscissa)')
+                            f'spectral_abscissa) and limit_cycle_amplitude')
     speed_range = opt.numbers(data, 'speed_range_m_s', '',
                               list(stability.DEFAULT_SPEED_RANGE_M_S), minimum=0.0,
                               exclusive=True)
