@@ -9,7 +9,9 @@ mirroring the paper's and the bifurcation diagram. ``--damper-gain K`` adds the 
 with the shimmy damper (M_a = -K psi_dot(t - T) through the loop delay T ``--loop-delay``):
 its critical velocity from the delay equation itself, the Pade approximant's beside it with
 its error, and a sweep with the delay margin at each speed, so the onset a damper gives and
-the latency it tolerates are known before the node pair runs.
+the latency it tolerates are known before the node pair runs. A gear file of another plant
+(``model:``, or ``--model``) gets the same report through the plant interface
+(:mod:`shimmy_ros.tools.plant_stability_report`).
 """
 
 import argparse
@@ -41,6 +43,7 @@ EPILOG = """examples:
   shimmy_stability --damper-gain 2 --loop-delay 0.0025   # with the shimmy damper in the loop
   shimmy_stability --chart torsional_damping_nm_s_per_rad:1:40   # (V, C_psi) chart, PNG
   shimmy_stability --model thota2009 --chart vertical_force_n:5000:100000
+  shimmy_stability config/plant_towed_wheel.yaml     # any plant: onset, sweep, cycles
 parameter names (SI units): """
 #: The loop delay of gear_sim and shimmy_damper with their default parameters, s.
 PAIR_DELAY_S = closed_loop.pipeline_delay_s(1.0 / 200.0)
