@@ -207,3 +207,30 @@ def test_report_refuses_a_run_without_wheel_joint_whose_speed_came_from_messages
     err = capsys.readouterr().err
     assert "no wheel joint (model 'towed_wheel') and 1 velocity messages" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_thota_stability_changes_and_cycles_agree_with_auto(capsys):
+    """AUTO-07p's committed continuation of thota2009 (auto/thota2009, scripts/run_auto.py)."""
+    auto = json.loads((REPO / 'auto' / 'thota2009' / 'auto_output.json').read_text())
+    shipped = yaml.safe_load((REPO / 'config' / 'plant_thota2009.yaml').read_text())
+    assert {k: shipped[k] for k in auto['provenance']['values']} == pytest.approx(
+        auto['provenance']['values'], rel=1e-12)      # AUTO ran the shipped values
+    assert stability_cli.main(['--model', 'thota2009', '--json', '--max-speed', '60',
+                               '--speeds', '10:10:1', '--table-speeds', '10:15:5']) == 0
+    result = json.loads(capsys.readouterr().out)
+    changes = result['stability_changes']
+    expected = [h['speed_m_s'] for h in auto['result']['hopf_points']]   # 1.43, 9.71, 56.19
+    assert [c['speed_m_s'] for c in changes] == pytest.approx(expected, rel=1e-6)
+    assert [c['direction'] for c in changes] == ['regains', 'loses', 'regains']
+    assert result['critical_velocity']['as_configured']['unstable_from_start']
+    # the branch from 9.71 m/s ends at the Hopf point at 56.19 m/s: that one is not redone
+    low, torsional = result['limit_cycles']['branches']
+    assert torsional['end'] == 'hopf' and torsional['folds'] == []
+    assert torsional['hopf']['speed_m_s'] == pytest.approx(expected[1], rel=1e-6)
+    rows = {round(r['speed_m_s']): r for r in torsional['table']}
+    for cycle in auto['result']['cycles']:
+        if round(cycle['speed_m_s']) in (10, 15):
+            row = rows[round(cycle['speed_m_s'])]
+            assert row['amplitude'] == pytest.approx(cycle['psi_amplitude_rad'], rel=1e-3)
+            assert row['frequency_hz'] == pytest.approx(cycle['frequency_hz'], rel=1e-3)
+            assert row['stable'] == cycle['stable']
