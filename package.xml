@@ -36,6 +36,7 @@
   <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-dask-distributed-pip</exec_depend>
   <exec_depend>python3-pyarrow-pip</exec_depend>
+  <exec_depend>python3-salib-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-mcap-pip</test_depend>

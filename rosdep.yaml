@@ -29,6 +29,13 @@ python3-pyarrow-pip:
   ubuntu:
     pip:
       packages: [pyarrow]
+python3-salib-pip:
+  debian:
+    pip:
+      packages: [SALib]
+  ubuntu:
+    pip:
+      packages: [SALib]
 python3-mcap-ros2-support-pip:
   debian:
     pip:

@@ -25,6 +25,7 @@ ROSDEP_KEYS = {
     'llvmlite': 'python3-numba-pip',             # (numba's own; a study records its version)
     'dask': 'python3-dask-distributed-pip', 'distributed': 'python3-dask-distributed-pip',
     'pyarrow': 'python3-pyarrow-pip', 'zstandard': 'python3-zstandard',
+    'SALib': 'python3-salib-pip',
 }
 #: Modules imported only under ``except ImportError`` (optional: lz4-compressed chunks;
 #: dask-jobqueue for ``shimmy_study --cluster``, installed by the dask key's pip packages).

@@ -7,6 +7,8 @@
   surface over the two parameters, the region that shimmies below the reference speed and
   the onset mode.
 * :func:`tornado`: elasticities d ln V_c / d ln p of the base gear, largest first.
+* :func:`global_indices`: Sobol' indices with their intervals, or Morris mu* and sigma
+  (``global_sensitivity.png``, beside the tornado).
 * :func:`distribution`: Monte Carlo histogram and empirical CDF of the critical velocity,
   with P(V_c < reference speed) and its confidence interval.
 
@@ -233,12 +235,52 @@ def distribution(spec: StudySpec, table, path: Path) -> Optional[Path]:
     return _save(fig, path)
 
 
+def global_indices(indices: dict, path: Path, title: str = '') -> Optional[Path]:
+    """Sobol' first-order and total indices with their intervals, or Morris mu* and sigma."""
+    rows = indices.get('parameters') or []
+    if not rows:
+        return None
+    plt = _plt()
+    names = [r['name'] for r in rows]
+    pos = np.arange(len(rows))[::-1]
+    fig, ax = plt.subplots(figsize=(8, 0.42 * len(rows) + 1.9))
+    if indices['method'] == 'sobol':
+        h = 0.38
+        for shift, key, colour, label in ((h / 2, 'first_order', '#4393c3', 'first order S_i'),
+                                          (-h / 2, 'total', '#d6604d', 'total S_Ti')):
+            ax.barh(pos + shift, [r[key] for r in rows], height=h, color=colour, label=label,
+                    xerr=[r[key + '_conf'] for r in rows], error_kw={'lw': 0.8, 'capsize': 2})
+        ax.set_xlabel(f'Sobol\' index of {indices["output"]} (share of its variance; bars: '
+                      f'{100 * indices["confidence"]:.0f} % bootstrap interval)', fontsize=8)
+        sub = (f'{indices["base_samples"]} base points, {indices["evaluations"]} evaluations; '
+               f'sum of first-order indices {indices["first_order_sum"]:.3f}')
+        ax.axvline(0.0, color='k', lw=0.8)
+    else:
+        ax.barh(pos + 0.19, [r['mu_star'] for r in rows], height=0.38, color='#4393c3',
+                label='mu* (mean |effect|)', xerr=[r['mu_star_conf'] for r in rows],
+                error_kw={'lw': 0.8, 'capsize': 2})
+        ax.barh(pos - 0.19, [r['sigma'] for r in rows], height=0.38, color='#fdb863',
+                label='sigma (nonlinearity, interactions)')
+        ax.set_xlabel(f'Morris elementary effect on {indices["output"]} (its change when '
+                      f'a parameter moves by half its quantile range)', fontsize=8)
+        sub = f'{indices["trajectories"]} trajectories, {indices["evaluations"]} evaluations'
+    ax.set_yticks(pos)
+    ax.set_yticklabels(names, fontsize=8)
+    ax.legend(fontsize=8, loc='lower right')
+    ax.grid(axis='x', alpha=0.3)
+    ax.set_title(f'{title + ": " if title else ""}global sensitivity '
+                 f'({indices["method"]})\n{sub}', fontsize=9)
+    return _save(fig, path)
+
+
 def write_figures(spec: StudySpec, table, elasticities: Optional[Elasticities],
-                  directory: Path) -> List[Path]:
+                  directory: Path, indices: Optional[dict] = None) -> List[Path]:
     """Every figure that applies to the study, written into ``directory``."""
     directory = Path(directory)
     out = [stability_map(spec, table, directory / 'stability_map.png'),
            distribution(spec, table, directory / 'critical_velocity_distribution.png')]
     if elasticities is not None:
         out.append(tornado(elasticities, directory / 'tornado.png', spec.name))
+    if indices is not None:
+        out.append(global_indices(indices, directory / 'global_sensitivity.png', spec.name))
     return [p for p in out if p is not None]

@@ -68,6 +68,19 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
                 v, spec.reference_speed_m_s)
     elastic = None
     t0 = time.perf_counter()
+    indices = None
+    if spec.design is not None:
+        from shimmy_ros.core.study import global_sensitivity
+        y = table.column(spec.design.output).to_numpy(zero_copy_only=False)
+        indices = global_sensitivity.analyze(spec.design, y)
+        summary['global_sensitivity'] = indices
+    if spec.rare_event is not None:
+        from shimmy_ros.core.study import rare_event
+        summary['rare_event'] = rare_event.gear_estimate(spec)
+        if 'critical_velocity_m_s' in table.column_names:
+            v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
+            summary['rare_event']['plain_monte_carlo'] = results.shimmy_probability(
+                v, spec.rare_event.speed_m_s)
     if spec.elasticities:
         elastic = sensitivity.elasticities(spec.base, speed_range_m_s=spec.speed_range_m_s,
                                            grid_step_m_s=spec.grid_step_m_s)
@@ -78,7 +91,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     written = []
     if figures:
         from shimmy_ros.core.study import figures as study_figures
-        written = study_figures.write_figures(spec, table, elastic, directory)
+        written = study_figures.write_figures(spec, table, elastic, directory, indices)
     summary['figures'] = [str(p) for p in written]
     timings = execution.timing_summary(report)
     timings['report_s'] = time.perf_counter() - t0

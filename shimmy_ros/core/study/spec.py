@@ -39,14 +39,18 @@ from shimmy_ros.core.analysis import stability
 from shimmy_ros.core.errors import brief, ParameterError
 from shimmy_ros.core.physics import model
 from shimmy_ros.core.physics import parameters as gear
+from shimmy_ros.core.study import global_sensitivity
 from shimmy_ros.core.study import options as opt
 from shimmy_ros.core.study import quantities as qty
+from shimmy_ros.core.study import rare_event
 from shimmy_ros.core.study import sampling
 from shimmy_ros.core.study import spec_file
 from shimmy_ros.core.study.options import SpecError
+from shimmy_ros.core.study.rare_event import RareEvent
 
 TOP_KEYS = ('name', 'base', 'set', 'grid', 'monte_carlo', 'quantities', 'speed_range_m_s',
-            'grid_step_m_s', 'reference_speed_m_s', 'elasticities', 'cluster')
+            'grid_step_m_s', 'reference_speed_m_s', 'elasticities', 'cluster', 'sensitivity',
+            'rare_event')
 #: The largest study accepted (samples): a bound against typing mistakes.
 MAX_SAMPLES = 10 ** 9
 #: Most speeds of the critical-velocity search grid.
@@ -57,6 +61,8 @@ NAME_RE = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9._-]{0,%d}\Z' % (MAX_NAME_CHARS - 
 
 GRID = 'grid'
 MONTE_CARLO = 'monte_carlo'
+SENSITIVITY = 'sensitivity'
+KINDS = (GRID, MONTE_CARLO, SENSITIVITY)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +70,7 @@ class StudySpec:
     """A validated study: what to vary, what to compute, with which search settings."""
 
     name: str
-    kind: str                              # 'grid' or 'monte_carlo'
+    kind: str                              # 'grid', 'monte_carlo' or 'sensitivity'
     base: gear.GearParameters              # the base gear with ``fixed`` applied
     fixed: Dict[str, Any]
     axes: Tuple[sampling.GridAxis, ...]
@@ -79,12 +85,19 @@ class StudySpec:
     normalized: Dict[str, Any]             # the plain mapping this spec is rebuilt from
     base_file: Optional[str] = None
     cluster: Optional[Mapping[str, Any]] = None   # where it may run: not in the digest
+    design: Optional[global_sensitivity.Design] = None      # sensitivity studies
+    rare_event: Optional[RareEvent] = None                  # monte_carlo studies
 
     @property
     def varied(self) -> List[str]:
         """Names of the varied gear parameters, in specification order."""
         items = self.axes if self.kind == GRID else self.distributions
         return [a.name for a in items]
+
+    @property
+    def random(self) -> Tuple[sampling.Distribution, ...]:
+        """The distributions of the varied parameters (Monte Carlo and sensitivity)."""
+        return self.distributions
 
     @property
     def grid_shape(self) -> Tuple[int, ...]:
@@ -109,6 +122,8 @@ class StudySpec:
         """Varied values of samples ``start..stop-1``, (n, len(varied))."""
         if self.kind == GRID:
             return sampling.grid_values(self.axes, start, stop)
+        if self.kind == SENSITIVITY:
+            return self.design.values(start, stop)
         return sampling.monte_carlo_values(self.distributions, self.seed, start, stop)
 
     def chunk(self, start: int, stop: int) -> qty.Chunk:
@@ -186,11 +201,14 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
                                 f'{opt.brief(name)}')
     base_values, base_file = _base(data.get('base'), base_dir)
     fixed, base = _fixed(data.get('set', {}), base_values)
-    has_grid, has_mc = GRID in data, MONTE_CARLO in data
-    if has_grid == has_mc:
-        raise SpecError(GRID if has_grid else '', 'give exactly one of grid and monte_carlo'
-                        if has_grid else 'missing: a grid or a monte_carlo section')
-    axes, dists = (), ()
+    given = [k for k in KINDS if k in data]
+    if len(given) != 1:
+        raise SpecError(given[0] if given else '', 'give exactly one of grid, monte_carlo and '
+                        'sensitivity' if given else 'missing: a grid, monte_carlo or '
+                        'sensitivity section')
+    kind = given[0]
+    has_grid = kind == GRID
+    axes, dists, design = (), (), None
     if has_grid:
         section = opt.mapping(data[GRID], GRID, ('parameters', 'seed'), ('parameters',))
         axes = tuple(sampling.parse_axes(section['parameters'], 'grid.parameters', base,
@@ -198,7 +216,7 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
         samples = math.prod(len(a.values) for a in axes)      # exact (Python integers)
         seed = opt.number(section, 'seed', GRID, 0, minimum=0, integer=True)
         where = 'grid.parameters'
-    else:
+    elif kind == MONTE_CARLO:
         section = opt.mapping(data[MONTE_CARLO], MONTE_CARLO, ('samples', 'seed', 'parameters'),
                               ('samples', 'seed', 'parameters'))
         samples = opt.number(section, 'samples', MONTE_CARLO, minimum=1, integer=True)
@@ -206,8 +224,13 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
         dists = tuple(sampling.parse_axes(section['parameters'], 'monte_carlo.parameters', base,
                                           sampling.Distribution.parse))
         where = 'monte_carlo.parameters'
+    else:
+        design = global_sensitivity.parse(data[SENSITIVITY], base)
+        section = data[SENSITIVITY]
+        dists, seed, samples = design.distributions, design.seed, design.evaluations
+        where = 'sensitivity.parameters'
     if samples > MAX_SAMPLES:
-        raise SpecError(GRID if has_grid else 'monte_carlo.samples',
+        raise SpecError(GRID if has_grid else f'{kind}.samples',
                         f'{opt.brief(samples)} samples is more than the limit of {MAX_SAMPLES}')
     for item in axes + dists:
         if item.name in fixed:
@@ -232,6 +255,18 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
     if ref is not None:
         ref = opt.number(data, 'reference_speed_m_s', '', minimum=0.0, exclusive=True)
     elasticities = opt.boolean(data, 'elasticities', '', True)
+    rare = None
+    if 'rare_event' in data:
+        if kind != MONTE_CARLO:
+            raise SpecError('rare_event', 'needs a monte_carlo section (its parameters are '
+                                          'the distributions of the estimate)')
+        rare = rare_event.parse(data['rare_event'], ref, seed)
+    if design is not None:
+        names = [c.name for q in quantities for c in q.columns() if c.kind == 'float64']
+        if design.output not in names:
+            raise SpecError('sensitivity.output', f'{opt.brief(design.output)} is not a '
+                                                  f'numeric column of the quantities (they '
+                                                  f'give: {", ".join(names)})')
     cluster = data.get('cluster')
     if cluster is not None:
         from shimmy_ros.core.study import clusters
@@ -244,12 +279,17 @@ def _parse(data: Any, base_dir: Path, default_name: str) -> StudySpec:
     }
     if has_grid:
         normalized[GRID] = {'parameters': {a.name: a.to_mapping() for a in axes}, 'seed': seed}
-    else:
+    elif design is None:
         normalized[MONTE_CARLO] = {'samples': samples, 'seed': seed,
                                    'parameters': _explicit_means(section['parameters'], dists)}
-    return StudySpec(name, GRID if has_grid else MONTE_CARLO, base, fixed, axes, dists,
+    else:
+        normalized[SENSITIVITY] = design.to_mapping(
+            _explicit_means(section['parameters'], dists))
+    if rare is not None:
+        normalized['rare_event'] = rare.to_mapping()
+    return StudySpec(name, kind, base, fixed, axes, dists,
                      samples, seed, quantities, (speed_range[0], speed_range[1]), step, ref,
-                     elasticities, normalized, base_file, cluster)
+                     elasticities, normalized, base_file, cluster, design, rare)
 
 
 def _base(entry: Any, base_dir: Path) -> Tuple[Dict[str, Any], Optional[str]]:
@@ -303,6 +343,11 @@ def _explicit_means(entries: Mapping[str, Any],
 def describe(spec: StudySpec) -> str:
     """A few lines for humans: what is varied, how many samples, what is computed."""
     lines = [f'study {spec.name!r}: {spec.kind.replace("_", " ")}, {spec.samples} samples']
+    if spec.design is not None:
+        d = spec.design
+        lines.append(f'  {d.method}: {d.samples} '
+                     f'{"base points" if d.method == "sobol" else "trajectories"} x '
+                     f'{d.per_point} evaluations, indices of {d.output}')
     if spec.kind == GRID:
         for a in spec.axes:
             lines.append(f'  {a.name}: {len(a.values)} values {a.values[0]:g} .. '
@@ -312,5 +357,9 @@ def describe(spec: StudySpec) -> str:
         for d in spec.distributions:
             lines.append(f'  {d.name}: {d.kind}, mean {d.mean:g}, tolerance {d.tolerance:g} '
                          f'(truncated to {d.lower:g} .. {d.upper:g})')
+    if spec.rare_event is not None:
+        r = spec.rare_event
+        lines.append(f'  rare event: P(V_c < {r.speed_m_s:g} m/s) by importance sampling, '
+                     f'{r.samples} samples about the most probable failure point')
     lines.append(f'  quantities: {", ".join(q.name for q in spec.quantities)}')
     return '\n'.join(lines)
