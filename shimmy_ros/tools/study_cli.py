@@ -45,6 +45,9 @@ specification (YAML):
                {time_domain: {duration_s: 10, speed: {constant_m_s: 20},
                               runway: {kind: iso8608, class: C}}}]
   reference_speed_m_s: 25.0                  # P(shimmy below it)
+  rare_event: {speed_m_s: 5.0, samples: 2000} # P(V_c < 5 m/s) by importance sampling
+  # sensitivity: {method: sobol, samples: 1024, seed: 1, parameters: {..as monte_carlo..}}
+  #   instead of monte_carlo: Sobol' (or method: morris) indices (docs/sensitivity.md)
   cluster: {system: slurm, cores: 8, memory: 16GB, walltime: '02:00:00', queue: batch,
             account: proj42, jobs: 4, prologue: ['module load python']}   # optional
 quantities: critical_velocity, onset_mode, spectral_abscissa, time_domain,
@@ -205,6 +208,24 @@ def _print_summary(summary: dict, results_path: Path) -> None:
         lo, hi = prob['confidence_interval']
         print(f'P(shimmy below {prob["speed_km_h"]:.1f} km/h) = {prob["probability"]:.4f} '
               f'({100 * prob["confidence"]:.0f} % CI {lo:.4f}-{hi:.4f})')
+    indices = summary.get('global_sensitivity')
+    if indices and indices['parameters']:
+        if indices['method'] == 'sobol':
+            top = ', '.join(f'{r["name"]} {r["first_order"]:.3f}/{r["total"]:.3f}'
+                            for r in indices['parameters'][:5])
+            print(f'Sobol\' indices of {indices["output"]} (first order/total, largest total '
+                  f'first): {top}; sum of first order {indices["first_order_sum"]:.3f}')
+        else:
+            top = ', '.join(f'{r["name"]} {r["mu_star"]:.3g}' for r in indices['parameters'][:5])
+            print(f'Morris mu* of {indices["output"]} (largest first): {top}')
+    elif indices:
+        print(f'global sensitivity: {indices["note"]}')
+    rare = summary.get('rare_event')
+    if rare:
+        lo, hi = rare['confidence_interval']
+        print(f'rare event: P(V_c < {rare["speed_km_h"]:.1f} km/h) = {rare["probability"]:.3g} '
+              f'({100 * rare["confidence"]:.0f} % CI {lo:.3g}-{hi:.3g}, importance sampling, '
+              f'{rare["evaluations"]} evaluations; FORM {rare["form_probability"]:.3g})')
     el = summary.get('elasticities', {}).get('elasticities')
     if el:
         top = ', '.join(f'{e["name"]} {e["elasticity"]:+.2f}' for e in el[:5])

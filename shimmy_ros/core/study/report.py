@@ -8,7 +8,7 @@ from typing import Any, Dict, Optional
 from shimmy_ros import __version__
 from shimmy_ros.core.analysis import sensitivity
 from shimmy_ros.core.study import execution, results
-from shimmy_ros.core.study.spec import MONTE_CARLO, StudySpec
+from shimmy_ros.core.study.spec import GRID, MONTE_CARLO, StudySpec
 
 
 def code_paths() -> Dict[str, Any]:
@@ -36,6 +36,17 @@ def code_paths() -> Dict[str, Any]:
             'numpy_simd': simd, 'numba_cpu': numba.config.CPU_NAME or host}
 
 
+def _columns(spec: StudySpec, figures: bool) -> Optional[list]:
+    """The result columns the summary (and figures) read: not all of a large study."""
+    if figures and spec.kind == GRID:
+        return None                                  # the maps read the varied values too
+    names = {c.name for c in spec.columns()}
+    wanted = ['critical_velocity_m_s', 'onset_status']
+    if spec.design is not None:
+        wanted.append(spec.design.output)
+    return sorted({n for n in wanted if n in names})
+
+
 def finish(spec: StudySpec, report: execution.RunReport, started: float,
            figures: bool = True, command: Optional[list] = None) -> Dict[str, Any]:
     """Write summary.json (and the figures) of a study whose results file is complete.
@@ -43,7 +54,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     ``started`` is the ``time.perf_counter()`` at the start of the whole study.
     """
     directory = Path(report.directory)
-    table = results.read_results(directory)
+    table = results.read_results(directory, _columns(spec, figures))
     summary: Dict[str, Any] = {
         'format': 'shimmy_ros.study.summary/1',
         'name': spec.name, 'kind': spec.kind, 'package_version': __version__,

@@ -298,11 +298,12 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
     return path
 
 
-def read_results(directory_or_file: Path):
-    """The results table of a study directory (or a results file)."""
+def read_results(directory_or_file: Path, columns: Optional[Sequence[str]] = None):
+    """The results table of a study directory (or a results file); ``columns``: only these."""
     import pyarrow.parquet as pq
     path = Path(directory_or_file)
-    return pq.read_table(path / RESULTS if path.is_dir() else path)
+    return pq.read_table(path / RESULTS if path.is_dir() else path,
+                         columns=list(columns) if columns is not None else None)
 
 
 def clopper_pearson(count: int, total: int, confidence: float = CONFIDENCE) -> List[float]:
@@ -335,11 +336,14 @@ def critical_statistics(table) -> Optional[Dict[str, Any]]:
     """Statistics of the critical-velocity column of a results table (None without it)."""
     if 'critical_velocity_m_s' not in table.column_names:
         return None
+    import pyarrow.compute as pc
     v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
-    status = table.column('onset_status').to_pylist()
+    status = table.column('onset_status')
     found = v[~np.isnan(v)]
-    out = {'samples': int(v.size), 'none_in_range': status.count('none'),
-           'unstable_from_start': status.count('unstable_from_start')}
+    out = {'samples': int(v.size),
+           'none_in_range': int(pc.sum(pc.equal(status, 'none')).as_py() or 0),
+           'unstable_from_start': int(pc.sum(pc.equal(status, 'unstable_from_start')).as_py()
+                                      or 0)}
     if found.size:
         out.update({'min_m_s': float(found.min()), 'median_m_s': float(np.median(found)),
                     'max_m_s': float(found.max()), 'mean_m_s': float(found.mean())})
