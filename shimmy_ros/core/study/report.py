@@ -73,7 +73,8 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     stats = results.critical_statistics(table)
     if stats is not None:
         summary['critical_velocity'] = stats
-        if spec.reference_speed_m_s is not None:
+        if spec.reference_speed_m_s is not None and spec.design is None:
+            # (a sensitivity design's rows are not independent draws: no binomial interval)
             v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
             summary['shimmy_below_reference_speed'] = results.shimmy_probability(
                 v, spec.reference_speed_m_s)
