@@ -33,8 +33,11 @@ SUMMARY = 'summary.json'
 RESULTS = 'results.parquet'
 CHUNKS = 'chunks'
 DIGEST_SUFFIX = '.sha256'
-#: Rows per row group of results.parquet (pyarrow's default: small studies have one).
-ROW_GROUP_ROWS = 1024 * 1024
+#: Rows per row group of results.parquet (small studies have one). The assembler holds up to
+#: a row group (and a chunk) in memory, with the writer's copies of it: 2^16 rows of ~11
+#: columns are a few MB; a row group of 2^20 rows held a whole 10^6-sample study (the client
+#: peaked 177 MB higher at 10^6 samples than at 10^4, bench/bench_study_memory.py).
+ROW_GROUP_ROWS = 64 * 1024
 DIGEST_FORMAT = 'shimmy_ros.study.digest/1'
 #: Confidence level of the interval on the probability of shimmy.
 CONFIDENCE = 0.95
