@@ -113,6 +113,8 @@ def test_a_missing_output_value_gives_no_indices_and_says_why():
     y[3] = np.nan
     out = gs.analyze(design, y)
     assert out['parameters'] == [] and '1 of 16 samples' in out['note']
+    out = gs.analyze(design, np.ones(design.evaluations))         # no variance at all
+    assert out['parameters'] == [] and 'same for every sample' in out['note']
 
 
 GEAR = {'torsional_stiffness_nm_per_rad': 2.6, 'bending_inertia_kg_m2': 2.0,

@@ -223,6 +223,11 @@ def analyze(design: Design, y: np.ndarray) -> Dict[str, Any]:
                        f'(widen speed_range_m_s or narrow the distributions)')
         out['parameters'] = []
         return out
+    if not np.ptp(y) > 0.0:
+        out['note'] = (f'{design.output} is the same for every sample: no variance to '
+                       f'apportion (are the tolerances zero?)')
+        out['parameters'] = []
+        return out
     names = [d.name for d in design.distributions]
     with warnings.catch_warnings(), np.errstate(all='ignore'):
         warnings.simplefilter('ignore')
