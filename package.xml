@@ -41,6 +41,7 @@
   <exec_depend>python3-pyarrow-pip</exec_depend>
   <!-- the live view: a Foxglove WebSocket server (docs/live_view.md) -->
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <exec_depend>python3-salib-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-mcap-pip</test_depend>

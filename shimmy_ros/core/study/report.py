@@ -8,7 +8,7 @@ from typing import Any, Dict, Optional
 from shimmy_ros import __version__
 from shimmy_ros.core.analysis import sensitivity
 from shimmy_ros.core.study import execution, results
-from shimmy_ros.core.study.spec import MONTE_CARLO, StudySpec
+from shimmy_ros.core.study.spec import GRID, MONTE_CARLO, StudySpec
 
 
 def code_paths() -> Dict[str, Any]:
@@ -36,6 +36,17 @@ def code_paths() -> Dict[str, Any]:
             'numpy_simd': simd, 'numba_cpu': numba.config.CPU_NAME or host}
 
 
+def _columns(spec: StudySpec, figures: bool) -> Optional[list]:
+    """The result columns the summary (and figures) read: not all of a large study."""
+    if figures and spec.kind == GRID:
+        return None                                  # the maps read the varied values too
+    names = {c.name for c in spec.columns()}
+    wanted = ['critical_velocity_m_s', 'onset_status']
+    if spec.design is not None:
+        wanted.append(spec.design.output)
+    return sorted({n for n in wanted if n in names})
+
+
 def finish(spec: StudySpec, report: execution.RunReport, started: float,
            figures: bool = True, command: Optional[list] = None) -> Dict[str, Any]:
     """Write summary.json (and the figures) of a study whose results file is complete.
@@ -43,7 +54,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     ``started`` is the ``time.perf_counter()`` at the start of the whole study.
     """
     directory = Path(report.directory)
-    table = results.read_results(directory)
+    table = results.read_results(directory, _columns(spec, figures))
     summary: Dict[str, Any] = {
         'format': 'shimmy_ros.study.summary/1',
         'name': spec.name, 'kind': spec.kind, 'package_version': __version__,
@@ -62,12 +73,26 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     stats = results.critical_statistics(table)
     if stats is not None:
         summary['critical_velocity'] = stats
-        if spec.reference_speed_m_s is not None:
+        if spec.reference_speed_m_s is not None and spec.design is None:
+            # (a sensitivity design's rows are not independent draws: no binomial interval)
             v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
             summary['shimmy_below_reference_speed'] = results.shimmy_probability(
                 v, spec.reference_speed_m_s)
     elastic = None
     t0 = time.perf_counter()
+    indices = None
+    if spec.design is not None:
+        from shimmy_ros.core.study import global_sensitivity
+        y = table.column(spec.design.output).to_numpy(zero_copy_only=False)
+        indices = global_sensitivity.analyze(spec.design, y)
+        summary['global_sensitivity'] = indices
+    if spec.rare_event is not None:
+        from shimmy_ros.core.study import rare_event
+        summary['rare_event'] = rare_event.gear_estimate(spec)
+        if 'critical_velocity_m_s' in table.column_names:
+            v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
+            summary['rare_event']['plain_monte_carlo'] = results.shimmy_probability(
+                v, spec.rare_event.speed_m_s)
     if spec.elasticities:
         elastic = sensitivity.elasticities(spec.base, speed_range_m_s=spec.speed_range_m_s,
                                            grid_step_m_s=spec.grid_step_m_s)
@@ -78,7 +103,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     written = []
     if figures:
         from shimmy_ros.core.study import figures as study_figures
-        written = study_figures.write_figures(spec, table, elastic, directory)
+        written = study_figures.write_figures(spec, table, elastic, directory, indices)
     summary['figures'] = [str(p) for p in written]
     timings = execution.timing_summary(report)
     timings['report_s'] = time.perf_counter() - t0
