@@ -14,3 +14,5 @@ fi
 .venv/bin/python -P -m shimmy_ros.core.precompile --ship
 # tf2_msgs/msg/TFMessage has no wheel: build its type support (a few seconds) so /tf is published
 .venv/bin/python scripts/build_tf2_msgs.py || echo 'setup: no tf2_msgs type support: /tf is recorded only'
+# Foxglove's TypeScript MCAP readers for test/test_ts_mcap.py (pinned by test/ts_mcap/package-lock.json; about 4 s)
+! command -v npm >/dev/null || npm ci --prefix test/ts_mcap --no-audit --no-fund --loglevel=error || echo 'setup: npm ci failed: test/test_ts_mcap.py will retry it'
