@@ -337,6 +337,21 @@ PLANTS = {
         'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
                   'speed_range_m_s': (0.5, 200.0)},
         'fold_curve': [164500.0, 166000.0, 170000.0]},
+    # the variant behind the Toolbox's hopfdata.m: 7 states, straight rolling bent (beta != 0);
+    # the torsional Hopf point at 20 kN starts the branch, its Hopf curve is the closed loop of
+    # hopfdata.m's data2; the lateral mode is at about 790 Hz (NTST of the orbits raised).
+    # AUTO's Hopf test function is the real part of the complex eigenvalue nearest the axis:
+    # here always the beta pair (-0.0167 +- 364.9i, c_beta / 2 I_y), so no HB point would be
+    # flagged. The speed run alone overdamps beta (its pair becomes real): at straight
+    # rolling the Jacobian is block-diagonal (beta apart, F_y = 0 there), so neither the
+    # equilibria nor the Hopf points depend on c_beta; the orbits and the Hopf curve (its
+    # Lyapunov coefficient does) run with the plant's c_beta, restored by PAR.
+    'thota2009_hopfdata': {
+        'speed_range_m_s': (0.5, 400.0), 'hopf_index': 0, 'branch_limit_m_s': 29.0,
+        'speeds_m_s': [27.0, 27.5, 28.0, 28.5], 'ntst': 80,
+        'detection_overrides': {'longitudinal_damping_nm_s_per_rad': 1.0e6},
+        'chart': {'parameter': 'vertical_force_n', 'range': (2000.0, 65000.0),
+                  'speed_range_m_s': (0.5, 400.0)}},
 }
 #: Two-parameter continuation of a Hopf point (ISW=2): codim-2 points detected (ISP=2),
 #: steps up to 1 % of the parameter's range (AUTO's arclength is in raw units, (V, p)).
@@ -385,9 +400,13 @@ def plant_constants(plant: str, values: dict = None):
     names = list(values)
     lo, hi = spec['speed_range_m_s']
     par = {1: float(lo)}
+    detect = dict(values, **spec.get('detection_overrides', {}))
     for i, key in enumerate(names):
-        par[FIRST_GEAR_PAR + i] = float(values[key])
-    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5}[case_plant(plant)]
+        par[FIRST_GEAR_PAR + i] = float(detect[key])
+    restore = {FIRST_GEAR_PAR + names.index(key): float(values[key])
+               for key in spec.get('detection_overrides', {})}
+    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5,
+            'thota2009_hopfdata': 7}[case_plant(plant)]
     common = dict(COMMON, NDIM=ndim, NPAR=FIRST_GEAR_PAR + len(names))
     eq = dict(common, **EQUILIBRIUM, PAR=par)
     eq['UZSTOP'] = {1: float(hi)}
@@ -395,12 +414,18 @@ def plant_constants(plant: str, values: dict = None):
     po = dict(common, **PERIODIC, IRS=0, UZR={1: [float(v) for v in spec['speeds_m_s']]},
               UZSTOP={1: [float(lo), float(spec['branch_limit_m_s'])]})
     po['NMX'] = 600
+    if 'ntst' in spec:
+        po['NTST'] = int(spec['ntst'])
+    if restore:
+        po['PAR'] = restore
     chart = spec['chart']
     index = FIRST_GEAR_PAR + names.index(chart['parameter'])
     (clo, chi), (vlo, vhi) = chart['range'], chart['speed_range_m_s']
     hb = dict(common, **HOPF_CURVE, IRS=0, ICP=[1, index], DS=(chi - clo) / 2000.0,
               DSMAX=(chi - clo) / 100.0, THL={11: 0.0},
               UZSTOP={1: [float(vlo), float(vhi)], index: [float(clo), float(chi)]})
+    if restore:
+        hb['PAR'] = restore
     return eq, po, hb
 
 
