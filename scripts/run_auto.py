@@ -347,8 +347,8 @@ PLANTS = {
     # equilibria nor the Hopf points depend on c_beta; the orbits and the Hopf curve (its
     # Lyapunov coefficient does) run with the plant's c_beta, restored by PAR.
     'thota2009_hopfdata': {
-        'speed_range_m_s': (0.5, 400.0), 'hopf_index': 0, 'branch_limit_m_s': 29.0,
-        'speeds_m_s': [27.0, 27.5, 28.0, 28.5], 'ntst': 80,
+        'speed_range_m_s': (0.5, 400.0), 'hopf_index': 0, 'branch_limit_m_s': 27.7,
+        'speeds_m_s': [27.0, 27.3, 27.6], 'ntst': 80, 'bent_start': True,
         'detection_overrides': {'longitudinal_damping_nm_s_per_rad': 1.0e6},
         'chart': {'parameter': 'vertical_force_n', 'range': (2000.0, 65000.0),
                   'speed_range_m_s': (0.5, 400.0)}},
@@ -393,6 +393,25 @@ def values_sha256(values: dict) -> str:
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
 
+def bent_strut(values: dict) -> float:
+    """Straight rolling's longitudinal bending beta: k_beta beta = F_z L sin(tau + beta).
+
+    The starting equilibrium of the 7-state Thota variant (psi = delta = lambda = 0 there),
+    by Newton; AUTO calls STPNT before it sets the constants file's PAR, so the start is given
+    to AUTO as ``U`` (AUTO corrects the later points itself).
+    """
+    fz, length = values['vertical_force_n'], values['gear_length_m']
+    rake, k = values['rake_angle_rad'], values['longitudinal_stiffness_nm_per_rad']
+    beta = fz * length * math.sin(rake) / k
+    for _ in range(50):
+        step = (fz * length * math.sin(rake + beta) - k * beta) / (
+            fz * length * math.cos(rake + beta) - k)
+        beta -= step
+        if abs(step) < 1e-18:
+            break
+    return beta
+
+
 def plant_constants(plant: str, values: dict = None):
     """(equilibrium, periodic, Hopf-curve) constants of a plant, as dicts (IRS unset)."""
     spec = PLANTS[plant]
@@ -409,6 +428,8 @@ def plant_constants(plant: str, values: dict = None):
             'thota2009_hopfdata': 7}[case_plant(plant)]
     common = dict(COMMON, NDIM=ndim, NPAR=FIRST_GEAR_PAR + len(names))
     eq = dict(common, **EQUILIBRIUM, PAR=par)
+    if spec.get('bent_start'):
+        eq['U'] = {5: bent_strut(values)}
     eq['UZSTOP'] = {1: float(hi)}
     eq['DS'] = 0.02
     po = dict(common, **PERIODIC, IRS=0, UZR={1: [float(v) for v in spec['speeds_m_s']]},

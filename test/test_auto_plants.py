@@ -42,10 +42,10 @@ def _load_runner():
 
 RUNNER = _load_runner()
 PLANTS = sorted(RUNNER.PLANTS)
-#: the plants whose cycle branch our shooting (continuation.cycles, RK4) follows in test time;
-#: thota2009_hopfdata's 790 Hz lateral mode makes it crawl (300 points in 29 s on 2 cores
-#: without reaching 27 m/s), so only AUTO's cycles of it are committed (not compared)
-CYCLE_PLANTS = [p for p in PLANTS if p != 'thota2009_hopfdata']
+#: our cycle continuation's step for a plant (continue_branch's ds_max, max_points): on
+#: thota2009_hopfdata (its 790 Hz lateral mode) the default step crawls, 300 points in 29 s
+#: without reaching 27 m/s
+OURS = {'thota2009_hopfdata': {'ds_max': 200.0, 'max_points': 60}}
 _MODE = os.environ.get('SHIMMY_AUTO_ORACLE', 'live' if RUNNER.available() else 'committed')
 _ORACLE = {}
 _BRANCH = {}
@@ -81,7 +81,7 @@ def _branch(case):
         spec = RUNNER.PLANTS[case]
         _BRANCH[case] = cycles.continue_branch(
             p, values, auto['hopf']['speed_m_s'],
-            (spec['speed_range_m_s'][0], spec['branch_limit_m_s']))
+            (spec['speed_range_m_s'][0], spec['branch_limit_m_s']), **OURS.get(case, {}))
     return _BRANCH[case]
 
 
@@ -123,14 +123,12 @@ def test_every_hopf_point_and_frequency_agrees_with_auto(plant):
         assert _rel(v, theirs['speed_m_s']) <= HOPF_TOL
     start = min(ours, key=lambda o: abs(o[0] - auto['hopf']['speed_m_s']))[1]
     assert _rel(start.frequency_hz, auto['hopf']['frequency_hz']) <= HOPF_TOL
-    if plant not in CYCLE_PLANTS:
-        return
     branch = _branch(plant)
     assert _rel(branch.hopf_speed_m_s, auto['hopf']['speed_m_s']) <= HOPF_TOL
     assert _rel(branch.hopf_frequency_hz, auto['hopf']['frequency_hz']) <= HOPF_TOL
 
 
-@pytest.mark.parametrize('plant', CYCLE_PLANTS)
+@pytest.mark.parametrize('plant', PLANTS)
 def test_cycle_amplitudes_agree_with_auto_at_six_speeds(plant):
     auto = _oracle(plant)['result']
     p, values = _plant(plant)

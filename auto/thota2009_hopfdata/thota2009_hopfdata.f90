@@ -22,7 +22,7 @@
 !   M_z = -c_M F_z (alpha_g / pi) sin(pi alpha / alpha_g) for |alpha| <= alpha_g, else 0
 !
 ! Straight rolling is not zero: psi = delta = lambda = 0 and k_beta beta = F_z L sin(tau + beta)
-! (STPNT solves it by Newton at the constants file's parameters).
+! (the start, U(5), is given by the constants file; AUTO keeps it solved along the branches).
 ! pi is the exact value here (7d.f writes 3.1415926).
 ! State U (7): psi, psi_dot, delta, delta_dot, beta, beta_dot (rad, rad/s), lambda (m).
 ! PAR(1)  V, forward speed, m/s
@@ -80,20 +80,10 @@ SUBROUTINE STPNT(NDIM, U, PAR, T)
   INTEGER, INTENT(IN) :: NDIM
   DOUBLE PRECISION, INTENT(INOUT) :: U(NDIM), PAR(*)
   DOUBLE PRECISION, INTENT(IN) :: T
-  DOUBLE PRECISION :: FZ, RAKE, HLG, KBETA, BETA, G, DG
-  INTEGER :: I
-  ! straight rolling: k_beta beta = F_z L sin(tau + beta), the other states zero (Newton)
+  ! straight rolling is bent (beta = U(5) /= 0): AUTO calls STPNT before it sets the constants
+  ! file's PAR, so the constants give the start, U = {5: beta} with k_beta beta =
+  ! F_z L sin(tau + beta) (scripts/run_auto.py solves it); the rest are zero
   U(1:NDIM) = 0.D0
-  FZ = PAR(17); RAKE = PAR(21); HLG = PAR(30); KBETA = PAR(32)
-  IF (KBETA <= 0.D0) RETURN
-  BETA = FZ * HLG * SIN(RAKE) / KBETA
-  DO I = 1, 50
-    G = -KBETA * BETA + FZ * HLG * SIN(RAKE + BETA)
-    DG = -KBETA + FZ * HLG * COS(RAKE + BETA)
-    BETA = BETA - G / DG
-    IF (ABS(G / DG) < 1.D-16) EXIT
-  END DO
-  U(5) = BETA
 END SUBROUTINE STPNT
 
 SUBROUTINE PVLS(NDIM, U, PAR)
