@@ -18,11 +18,11 @@ Fortran directly: it links the equation file with AUTO's library objects by gfor
 feeds the executable its constants on stdin (what AUTO's ``@r`` does), reading the b- and
 s-files (fort.7, fort.8) it writes.
 
-The other plants (``PLANTS``: towed_wheel, somieski1997, thota2009 and a Thota case at
-168 kN) have their own equation files ``auto/<plant>/<plant>.f90``, the plant's declared
-values in PAR(15..); per case AUTO also continues the Hopf curve through the started Hopf
-point in two parameters (ISW=2, codim-2 points detected) and, where asked, the fold of
-cycles at a list of parameter values.
+The other plants (``PLANTS``: towed_wheel, somieski1997, thota2009, a Thota case at
+168 kN and thota2009_hopfdata) have their own equation files ``auto/<plant>/<plant>.f90``,
+the plant's declared values in PAR(15..); per case AUTO also continues the Hopf curve
+through the started Hopf point in two parameters (ISW=2, codim-2 points detected) and, where
+asked, the fold of cycles at a list of parameter values.
 
     python scripts/run_auto.py              # print the results of every plant (JSON)
     python scripts/run_auto.py --write      # also write auto/<plant>/auto_output*.json and

@@ -1,4 +1,4 @@
-"""The other plants against AUTO-07p: towed wheel, Somieski type, Thota et al. 2009.
+"""The other plants against AUTO-07p: towed wheel, Somieski type, Thota et al. 2009 (two).
 
 Each plant has its own AUTO equation file ``auto/<plant>/<plant>.f90`` written from its
 source's equations (sharing no code with ``shimmy_ros/core/plants/``); AUTO continues
@@ -305,7 +305,7 @@ def test_hopfdata_loop_turns_where_auto_and_hopfdata_m_say():
             f_mine, v_mine = _vertex(f[near], np.array(mine))
             assert _rel(v_mine, v_auto) <= SPECIAL_POINT_TOL, (pick, v_mine, v_auto)
             assert _rel(f_mine, f_auto) <= SPECIAL_POINT_TOL, (pick, f_mine, f_auto)
-            assert _rel(v_auto, value) <= 1e-4 and _rel(f_auto, at) <= 5e-3
+            assert _rel(v_auto, value) <= 1e-4 and _rel(f_auto, at) <= 1e-4
         else:
             v_auto, f_auto = _vertex(v[near], f[near])
             v_mine, f_mine = _vertex(np.array(mine), f[near])
