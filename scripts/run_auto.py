@@ -18,11 +18,11 @@ Fortran directly: it links the equation file with AUTO's library objects by gfor
 feeds the executable its constants on stdin (what AUTO's ``@r`` does), reading the b- and
 s-files (fort.7, fort.8) it writes.
 
-The other plants (``PLANTS``: towed_wheel, somieski1997, thota2009 and a Thota case at
-168 kN) have their own equation files ``auto/<plant>/<plant>.f90``, the plant's declared
-values in PAR(15..); per case AUTO also continues the Hopf curve through the started Hopf
-point in two parameters (ISW=2, codim-2 points detected) and, where asked, the fold of
-cycles at a list of parameter values.
+The other plants (``PLANTS``: towed_wheel, somieski1997, thota2009, a Thota case at
+168 kN and thota2009_hopfdata) have their own equation files ``auto/<plant>/<plant>.f90``,
+the plant's declared values in PAR(15..); per case AUTO also continues the Hopf curve
+through the started Hopf point in two parameters (ISW=2, codim-2 points detected) and, where
+asked, the fold of cycles at a list of parameter values.
 
     python scripts/run_auto.py              # print the results of every plant (JSON)
     python scripts/run_auto.py --write      # also write auto/<plant>/auto_output*.json and
@@ -337,6 +337,21 @@ PLANTS = {
         'chart': {'parameter': 'vertical_force_n', 'range': (5000.0, 200000.0),
                   'speed_range_m_s': (0.5, 200.0)},
         'fold_curve': [164500.0, 166000.0, 170000.0]},
+    # the variant behind the Toolbox's hopfdata.m: 7 states, straight rolling bent (beta != 0);
+    # the torsional Hopf point at 20 kN starts the branch, its Hopf curve is the closed loop of
+    # hopfdata.m's data2; the lateral mode is at about 790 Hz (NTST of the orbits raised).
+    # AUTO's Hopf test function is the real part of the complex eigenvalue nearest the axis:
+    # here always the beta pair (-0.0167 +- 364.9i, c_beta / 2 I_y), so no HB point would be
+    # flagged. The speed run alone overdamps beta (its pair becomes real): at straight
+    # rolling the Jacobian is block-diagonal (beta apart, F_y = 0 there), so neither the
+    # equilibria nor the Hopf points depend on c_beta; the orbits and the Hopf curve (its
+    # Lyapunov coefficient does) run with the plant's c_beta, restored by PAR.
+    'thota2009_hopfdata': {
+        'speed_range_m_s': (0.5, 400.0), 'hopf_index': 0, 'branch_limit_m_s': 27.7,
+        'speeds_m_s': [27.0, 27.3, 27.6], 'ntst': 80, 'bent_start': True,
+        'detection_overrides': {'longitudinal_damping_nm_s_per_rad': 1.0e6},
+        'chart': {'parameter': 'vertical_force_n', 'range': (2000.0, 65000.0),
+                  'speed_range_m_s': (0.5, 400.0)}},
 }
 #: Two-parameter continuation of a Hopf point (ISW=2): codim-2 points detected (ISP=2),
 #: steps up to 1 % of the parameter's range (AUTO's arclength is in raw units, (V, p)).
@@ -378,6 +393,25 @@ def values_sha256(values: dict) -> str:
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
 
+def bent_strut(values: dict) -> float:
+    """Straight rolling's longitudinal bending beta: k_beta beta = F_z L sin(tau + beta).
+
+    The starting equilibrium of the 7-state Thota variant (psi = delta = lambda = 0 there),
+    by Newton; AUTO calls STPNT before it sets the constants file's PAR, so the start is given
+    to AUTO as ``U`` (AUTO corrects the later points itself).
+    """
+    fz, length = values['vertical_force_n'], values['gear_length_m']
+    rake, k = values['rake_angle_rad'], values['longitudinal_stiffness_nm_per_rad']
+    beta = fz * length * math.sin(rake) / k
+    for _ in range(50):
+        step = (fz * length * math.sin(rake + beta) - k * beta) / (
+            fz * length * math.cos(rake + beta) - k)
+        beta -= step
+        if abs(step) < 1e-18:
+            break
+    return beta
+
+
 def plant_constants(plant: str, values: dict = None):
     """(equilibrium, periodic, Hopf-curve) constants of a plant, as dicts (IRS unset)."""
     spec = PLANTS[plant]
@@ -385,22 +419,34 @@ def plant_constants(plant: str, values: dict = None):
     names = list(values)
     lo, hi = spec['speed_range_m_s']
     par = {1: float(lo)}
+    detect = dict(values, **spec.get('detection_overrides', {}))
     for i, key in enumerate(names):
-        par[FIRST_GEAR_PAR + i] = float(values[key])
-    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5}[case_plant(plant)]
+        par[FIRST_GEAR_PAR + i] = float(detect[key])
+    restore = {FIRST_GEAR_PAR + names.index(key): float(values[key])
+               for key in spec.get('detection_overrides', {})}
+    ndim = {'towed_wheel': 3, 'somieski1997': 3, 'thota2009': 5,
+            'thota2009_hopfdata': 7}[case_plant(plant)]
     common = dict(COMMON, NDIM=ndim, NPAR=FIRST_GEAR_PAR + len(names))
     eq = dict(common, **EQUILIBRIUM, PAR=par)
+    if spec.get('bent_start'):
+        eq['U'] = {5: bent_strut(values)}
     eq['UZSTOP'] = {1: float(hi)}
     eq['DS'] = 0.02
     po = dict(common, **PERIODIC, IRS=0, UZR={1: [float(v) for v in spec['speeds_m_s']]},
               UZSTOP={1: [float(lo), float(spec['branch_limit_m_s'])]})
     po['NMX'] = 600
+    if 'ntst' in spec:
+        po['NTST'] = int(spec['ntst'])
+    if restore:
+        po['PAR'] = restore
     chart = spec['chart']
     index = FIRST_GEAR_PAR + names.index(chart['parameter'])
     (clo, chi), (vlo, vhi) = chart['range'], chart['speed_range_m_s']
     hb = dict(common, **HOPF_CURVE, IRS=0, ICP=[1, index], DS=(chi - clo) / 2000.0,
               DSMAX=(chi - clo) / 100.0, THL={11: 0.0},
               UZSTOP={1: [float(vlo), float(vhi)], index: [float(clo), float(chi)]})
+    if restore:
+        hb['PAR'] = restore
     return eq, po, hb
 
 
