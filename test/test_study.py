@@ -271,11 +271,58 @@ def test_the_tools_own_local_cluster_has_its_worker_settings_and_equal_results(
     with execution.DaskExecutor(workers=2) as executor:
         assert executor.workers == 2
         settings = set(executor.client.run(_worker_settings).values())
-        got = {r['start']: r['columns'] for r in executor.run(payload, ranges)}
+        got = {r['start']: r['parquet'] for r in executor.run(payload, ranges)}
     assert settings == {(None, '1', False)}
     assert sorted(got) == [0, 4, 8]
+    import pyarrow as pa
+    import pyarrow.parquet as pq
     for a, b in ranges:
         expected = execution.compute_chunk(payload, a, b)['columns']
-        assert sorted(got[a]) == sorted(expected)
+        table = pq.read_table(pa.BufferReader(got[a]))      # the chunk file a worker made
+        assert sorted(table.column_names) == sorted(expected)
         for name, values in expected.items():
-            np.testing.assert_array_equal(np.asarray(got[a][name]), np.asarray(values))
+            np.testing.assert_array_equal(np.asarray(table.column(name).to_pylist(),
+                                                     dtype=np.asarray(values).dtype),
+                                          np.asarray(values))
+
+
+@pytest.mark.parametrize('n', [10, 997, 10 ** 6])
+def test_clopper_pearson_bounds_equal_the_closed_forms_of_the_binomial_tails(n):
+    # Clopper & Pearson (1934): the lower bound p of k successes solves P(X >= k; p) = a/2,
+    # the upper one P(X <= k; p) = a/2. For k = 0, 1, n - 1, n these tails are powers of p and
+    # 1 - p: P(X >= 1) = 1 - (1 - p)^n, P(X <= 0) = (1 - p)^n, P(X >= n) = p^n and
+    # P(X <= n - 1) = 1 - p^n, so the bounds are roots (a = 0.05 here).
+    a = 1.0 - results.CONFIDENCE
+    assert results.clopper_pearson(0, n) == pytest.approx([0.0, 1.0 - (a / 2) ** (1 / n)],
+                                                          rel=1e-9)
+    assert results.clopper_pearson(n, n) == pytest.approx([(a / 2) ** (1 / n), 1.0], rel=1e-9)
+    lo, _ = results.clopper_pearson(1, n)
+    assert lo == pytest.approx(1.0 - (1.0 - a / 2) ** (1 / n), rel=1e-9)
+    _, hi = results.clopper_pearson(n - 1, n)
+    assert hi == pytest.approx((1.0 - a / 2) ** (1 / n), rel=1e-12)
+    # the interval holds the estimate, and a wider confidence gives a wider interval
+    lo95, hi95 = results.clopper_pearson(n // 3, n)
+    lo99, hi99 = results.clopper_pearson(n // 3, n, 0.99)
+    assert lo99 < lo95 < (n // 3) / n < hi95 < hi99
+
+
+def test_values_reads_number_columns_as_numpy_does_with_nulls_as_nan():
+    """results.values reads Arrow buffers itself (to_numpy would import pandas): offsets too."""
+    import numpy as np
+    import pyarrow as pa
+    floats = [1.5, None, -2.0, float('inf'), None, 7.25, 0.0, None, 3.0, -0.5, 11.0]
+    table = pa.table({'v': pa.chunked_array([pa.array(floats[:4]),
+                                             pa.array(floats[4:]).slice(1)]),
+                      'i': pa.chunked_array([pa.array([5, -3, 2**62, 0]),
+                                             pa.array([9, 8, 7, 6, 5, 4, 3]).slice(1)])})
+    table = table.slice(1, 8)                 # offsets into both chunks
+    got = results.values(table, 'v')
+    expected = np.array([np.nan if x is None else x for x in floats[:4] + floats[5:]])[1:9]
+    assert got.dtype == np.float64 and got.shape == (8,)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(got, table.column('v').to_numpy())
+    ints = results.values(table, 'i')
+    assert ints.dtype == np.int64 and ints.tolist() == [-3, 2**62, 0, 8, 7, 6, 5, 4]
+    with pytest.raises(TypeError, match='not float64 or int64'):
+        results.values(pa.table({'s': ['a']}), 's')
+    assert results.values(table.slice(0, 0), 'v').shape == (0,)

@@ -117,6 +117,25 @@ def compute_chunk(payload: dict, start: int, stop: int) -> dict:
             'worker': f'{socket.gethostname()}:{os.getpid()}'}
 
 
+def _table_schema(spec: StudySpec):
+    return results.schema(spec.columns(), spec.name, spec.sha256())
+
+
+def compute_chunk_file(payload: dict, start: int, stop: int) -> dict:
+    """A chunk as the bytes of its Parquet file: the task the executors run.
+
+    :func:`compute_chunk`'s result with ``parquet`` (the file's bytes, made where the chunk
+    was computed) in place of its columns: the client writes them as they come and never
+    builds a table of its own (building one from numpy makes pyarrow import pandas, about
+    55 MB of the client's memory), and a chunk travels compressed.
+    """
+    result = compute_chunk(payload, start, stop)
+    spec = _spec_of(payload)
+    table = results.to_table(result.pop('columns'), _table_schema(spec))
+    result['parquet'] = results.table_bytes(table)
+    return result
+
+
 # --- executors --------------------------------------------------------------------------
 
 class SerialExecutor:
@@ -135,9 +154,9 @@ class SerialExecutor:
         return False
 
     def run(self, payload: dict, ranges: Sequence[Tuple[int, int]]) -> Iterator[dict]:
-        """Yield each chunk's result."""
+        """Yield each chunk's result (:func:`compute_chunk_file`)."""
         for start, stop in ranges:
-            yield compute_chunk(payload, start, stop)
+            yield compute_chunk_file(payload, start, stop)
 
 
 def _temporary_security():
@@ -276,13 +295,15 @@ class DaskExecutor:
         return False
 
     def run(self, payload: dict, ranges: Sequence[Tuple[int, int]]) -> Iterator[dict]:
-        """Submit every chunk; yield results as they finish (any order).
+        """Submit every chunk; yield results (:func:`compute_chunk_file`) as they finish.
+
+        Results come in any order.
 
         A chunk that fails for good (its task raised RETRIES + 1 times, or its workers kept
         dying) is reported after the others have finished.
         """
         from distributed import as_completed
-        futures = [self.client.submit(compute_chunk, payload, a, b, retries=RETRIES,
+        futures = [self.client.submit(compute_chunk_file, payload, a, b, retries=RETRIES,
                                       pure=False, key=f'shimmy-study-{payload["sha256"][:12]}'
                                                       f'-{a:09d}-{b:09d}')
                    for a, b in ranges]
@@ -424,13 +445,19 @@ def start_directory(spec: StudySpec, directory: Path, chunk_size: int) -> None:
 
 
 def _write_chunk(spec: StudySpec, directory: Path, result: dict, table_schema) -> None:
-    table = results.to_table(result['columns'], table_schema)
+    """Write a chunk's Parquet bytes (checked first: its rows and schema) and digest record."""
+    a, b = result['start'], result['stop']
+    try:
+        results.check_table_bytes(result['parquet'], table_schema, b - a)
+    except results.Unusable as exc:
+        raise StudyError(f'samples {a}-{b - 1}: the file worker {result["worker"]} sent is '
+                         f'not a chunk of this study ({exc}): has it the same pyarrow?') from None
     try:
         results.chunk_folder(directory, create=True)
     except results.Unusable as exc:
         raise StudyError(str(exc)) from None
-    results.write_verified(table, results.chunk_path(directory, result['start'],
-                                                     result['stop']), spec.sha256())
+    results.write_verified_bytes(result['parquet'], b - a, results.chunk_path(directory, a, b),
+                                 spec.sha256())
 
 
 def _results_complete(directory: Path, spec: StudySpec, table_schema) -> bool:
@@ -457,7 +484,7 @@ def run_study(spec: StudySpec, directory: Path, executor_factory: Callable[[], o
     directory = Path(directory)
     size, new = prepare_directory(spec, directory, resume, chunk_size)
     ranges = chunk_ranges(spec.samples, size)
-    table_schema = results.schema(spec.columns(), spec.name, spec.sha256())
+    table_schema = _table_schema(spec)
     have = results.valid_chunks(directory, ranges, table_schema, spec.sha256()) \
         if resume and not new else {}
     complete = resume and not new and not have and \
@@ -529,14 +556,14 @@ def run_one_chunk(spec: StudySpec, directory: Path, index: int,
     if not 0 <= index < len(ranges):
         raise StudyError(f'--chunk {index}: the study has chunks 0-{len(ranges) - 1}')
     a, b = ranges[index]
-    table_schema = results.schema(spec.columns(), spec.name, spec.sha256())
+    table_schema = _table_schema(spec)
     try:
         results.read_verified(results.chunk_path(directory, a, b), spec.sha256(),
                               table_schema, b - a)
         return a, b, False
     except results.Unusable:
         pass
-    result = compute_chunk({'spec': spec.normalized, 'sha256': spec.sha256()}, a, b)
+    result = compute_chunk_file({'spec': spec.normalized, 'sha256': spec.sha256()}, a, b)
     _write_chunk(spec, directory, result, table_schema)
     return a, b, True
 

@@ -75,7 +75,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
         summary['critical_velocity'] = stats
         if spec.reference_speed_m_s is not None and spec.design is None:
             # (a sensitivity design's rows are not independent draws: no binomial interval)
-            v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
+            v = results.values(table, 'critical_velocity_m_s')
             summary['shimmy_below_reference_speed'] = results.shimmy_probability(
                 v, spec.reference_speed_m_s)
     elastic = None
@@ -83,14 +83,14 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     indices = None
     if spec.design is not None:
         from shimmy_ros.core.study import global_sensitivity
-        y = table.column(spec.design.output).to_numpy(zero_copy_only=False)
+        y = results.values(table, spec.design.output)
         indices = global_sensitivity.analyze(spec.design, y)
         summary['global_sensitivity'] = indices
     if spec.rare_event is not None:
         from shimmy_ros.core.study import rare_event
         summary['rare_event'] = rare_event.gear_estimate(spec)
         if 'critical_velocity_m_s' in table.column_names:
-            v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
+            v = results.values(table, 'critical_velocity_m_s')
             summary['rare_event']['plain_monte_carlo'] = results.shimmy_probability(
                 v, spec.rare_event.speed_m_s)
     if spec.elasticities:

@@ -137,25 +137,108 @@ def write_bytes_atomic(data: bytes, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def writer_options(table_schema) -> Dict[str, Any]:
+    """How study tables are written: zstd, dictionary encoding for the text columns only.
+
+    A Monte Carlo study's numbers are all different, so a dictionary of them only fills up
+    to its page limit before the writer falls back to plain encoding; building it per
+    column of each row group made the client of a 10^6-sample study peak 44 MB higher
+    while it assembled results.parquet (bench/bench_study_memory.py).
+    """
+    pa = _pa()
+    return {'compression': 'zstd',
+            'use_dictionary': [f.name for f in table_schema if pa.types.is_string(f.type)]}
+
+
 def table_bytes(table) -> bytes:
-    """A table as the bytes of a Parquet file (zstd)."""
+    """A table as the bytes of a Parquet file (:func:`writer_options`)."""
     import pyarrow.parquet as pq
     sink = _pa().BufferOutputStream()
-    pq.write_table(table, sink, compression='zstd')
+    pq.write_table(table, sink, **writer_options(table.schema))
     return sink.getvalue().to_pybytes()
 
 
-def write_verified(table, path: Path, spec_sha256: str) -> None:
-    """Write a Parquet file, then its digest record.
+def write_verified_bytes(data: bytes, rows: int, path: Path, spec_sha256: str) -> None:
+    """Write the bytes of a Parquet file of ``rows`` rows, then its digest record.
 
     The file first: a crash between the two leaves a file without a record, recomputed.
     """
-    data = table_bytes(table)
     write_bytes_atomic(data, path)
     record = {'format': DIGEST_FORMAT, 'file': Path(path).name, 'bytes': len(data),
               'sha256': hashlib.sha256(data).hexdigest(), 'spec_sha256': spec_sha256,
-              'rows': table.num_rows}
+              'rows': rows}
     write_bytes_atomic((json.dumps(record) + '\n').encode(), record_path(path))
+
+
+def check_table_bytes(data: bytes, table_schema, rows: int) -> None:
+    """Raise Unusable unless ``data`` is a Parquet file of ``rows`` rows and this schema.
+
+    Reads the file's footer only (a chunk a worker sent, before it is written).
+    """
+    import pyarrow.parquet as pq
+    try:
+        meta = pq.ParquetFile(_pa().BufferReader(data))
+        if meta.metadata.num_rows != rows or \
+                not meta.schema_arrow.equals(table_schema, check_metadata=True):
+            raise Unusable('wrong rows or columns')
+    except (OSError, ValueError) as exc:
+        raise Unusable(f'not readable ({type(exc).__name__})') from None
+
+
+def read_parquet(source, columns: Optional[Sequence[str]] = None, dictionary: bool = False):
+    """The table of a Parquet file (a path or a pyarrow buffer reader), ``columns`` only.
+
+    Read a row group at a time on this thread, through ``ParquetFile``: ``pq.read_table``
+    goes through pyarrow.dataset, which imports pandas, and its threads decode every row
+    group at once (the two cost a 10^6-sample study's client about 90 MB, reading two
+    columns of 23 MB: bench/bench_study_memory.py). ``dictionary``: text columns as
+    dictionary arrays (a few distinct values: 4 bytes a row instead of their text).
+    """
+    import pyarrow.parquet as pq
+    pa = _pa()
+    names = list(columns) if columns is not None else None
+    text = []
+    if dictionary:
+        schema = pq.read_schema(source) if isinstance(source, str) else None
+        text = [f.name for f in schema if pa.types.is_string(f.type)] if schema else []
+    with pq.ParquetFile(source, read_dictionary=text or None) as handle:
+        if handle.num_row_groups == 0:
+            return handle.schema_arrow.empty_table().select(names) if names else \
+                handle.schema_arrow.empty_table()
+        return pa.concat_tables([handle.read_row_group(i, columns=names, use_threads=False)
+                                 for i in range(handle.num_row_groups)])
+
+
+def values(table, name: str) -> np.ndarray:
+    """A 64-bit numeric column as a numpy array (a null is NaN in a float column).
+
+    Reads Arrow's buffers directly: ``Array.to_numpy``, like anything that makes an Arrow
+    scalar or array from Python values, makes pyarrow import pandas (about 55 MB of a study
+    client's memory, bench/bench_study_memory.py).
+    """
+    pa = _pa()
+    column = table.column(name)
+    kind = column.type
+    if kind == pa.float64():
+        dtype = np.float64
+    elif kind == pa.int64():
+        dtype = np.int64
+        if column.null_count:
+            raise ValueError(f'column {name} has nulls')
+    else:
+        raise TypeError(f'column {name} is not float64 or int64 ({kind})')
+    parts = []
+    for chunk in column.chunks:
+        n, at = len(chunk), chunk.offset
+        if not n:
+            continue
+        validity, data = chunk.buffers()[:2]
+        part = np.frombuffer(data, dtype=dtype)[at:at + n].copy()
+        if chunk.null_count:
+            bits = np.unpackbits(np.frombuffer(validity, dtype=np.uint8), bitorder='little')
+            part[bits[at:at + n] == 0] = np.nan
+        parts.append(part)
+    return np.concatenate(parts) if parts else np.empty(0, dtype=dtype)
 
 
 def read_verified(path: Path, spec_sha256: str, table_schema, rows: int):
@@ -164,7 +247,6 @@ def read_verified(path: Path, spec_sha256: str, table_schema, rows: int):
     The digest is checked on the very bytes that are then parsed; the schema (with the
     study's digest in its metadata) and the number of rows must match too.
     """
-    import pyarrow.parquet as pq
     try:
         record = json.loads(read_regular(record_path(path), 4096))
     except ValueError:
@@ -177,7 +259,7 @@ def read_verified(path: Path, spec_sha256: str, table_schema, rows: int):
     if len(data) != record['bytes'] or hashlib.sha256(data).hexdigest() != record.get('sha256'):
         raise Unusable('content differs from the digest recorded when it was written')
     try:
-        table = pq.read_table(_pa().BufferReader(data))
+        table = read_parquet(_pa().BufferReader(data))
     except (OSError, ValueError) as exc:
         raise Unusable(f'not readable ({type(exc).__name__})') from None
     if table.num_rows != rows or not table.schema.equals(table_schema, check_metadata=True):
@@ -264,14 +346,14 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
     pa = _pa()
     rows = held = 0
     pending = []
-    with pq.ParquetWriter(tmp, table_schema, compression='zstd') as writer:
+    with pq.ParquetWriter(tmp, table_schema, **writer_options(table_schema)) as writer:
         for a, b in ranges:
             where = chunk_path(directory, a, b)
             try:
                 table = read_verified(where, spec_sha256, table_schema, b - a)
             except Unusable as exc:
                 raise ValueError(f'{where} changed while the study ran: {exc}') from None
-            index = table.column('sample_index').to_numpy()
+            index = values(table, 'sample_index')
             if not np.array_equal(index, np.arange(a, b)):
                 raise ValueError(f'{where} does not hold the samples {a}..{b - 1}')
             pending.append(table)
@@ -302,21 +384,30 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
 
 
 def read_results(directory_or_file: Path, columns: Optional[Sequence[str]] = None):
-    """The results table of a study directory (or a results file); ``columns``: only these."""
-    import pyarrow.parquet as pq
+    """The results table of a study directory (or a results file); ``columns``: only these.
+
+    Text columns (statuses, modes) come as dictionary arrays.
+    """
     path = Path(directory_or_file)
-    return pq.read_table(path / RESULTS if path.is_dir() else path,
-                         columns=list(columns) if columns is not None else None)
+    return read_parquet(str(path / RESULTS if path.is_dir() else path), columns,
+                        dictionary=True)
 
 
 def clopper_pearson(count: int, total: int, confidence: float = CONFIDENCE) -> List[float]:
-    """Exact (Clopper-Pearson) confidence interval of a binomial proportion."""
-    from scipy.stats import beta
+    """Exact (Clopper-Pearson) confidence interval of a binomial proportion.
+
+    The bounds are quantiles of beta distributions, computed as the inverse regularised
+    incomplete beta function (``scipy.special.betaincinv(a, b, q)`` is
+    ``scipy.stats.beta.ppf(q, a, b)``): importing scipy.stats would add about 40 MB to a
+    study client (bench/bench_study_memory.py).
+    """
+    from scipy.special import betaincinv
     if total <= 0:
         return [0.0, 1.0]
     alpha = 1.0 - confidence
-    lo = 0.0 if count == 0 else float(beta.ppf(alpha / 2.0, count, total - count + 1))
-    hi = 1.0 if count == total else float(beta.ppf(1.0 - alpha / 2.0, count + 1, total - count))
+    lo = 0.0 if count == 0 else float(betaincinv(count, total - count + 1, alpha / 2.0))
+    hi = 1.0 if count == total else float(betaincinv(count + 1, total - count,
+                                                     1.0 - alpha / 2.0))
     return [lo, hi]
 
 
@@ -340,13 +431,13 @@ def critical_statistics(table) -> Optional[Dict[str, Any]]:
     if 'critical_velocity_m_s' not in table.column_names:
         return None
     import pyarrow.compute as pc
-    v = table.column('critical_velocity_m_s').to_numpy(zero_copy_only=False)
-    status = table.column('onset_status')
+    v = values(table, 'critical_velocity_m_s')
+    # (counted by value_counts: comparing with a Python string would import pandas, above)
+    counts = {row['values']: row['counts']
+              for row in pc.value_counts(table.column('onset_status')).to_pylist()}
     found = v[~np.isnan(v)]
-    out = {'samples': int(v.size),
-           'none_in_range': int(pc.sum(pc.equal(status, 'none')).as_py() or 0),
-           'unstable_from_start': int(pc.sum(pc.equal(status, 'unstable_from_start')).as_py()
-                                      or 0)}
+    out = {'samples': int(v.size), 'none_in_range': int(counts.get('none', 0)),
+           'unstable_from_start': int(counts.get('unstable_from_start', 0))}
     if found.size:
         out.update({'min_m_s': float(found.min()), 'median_m_s': float(np.median(found)),
                     'max_m_s': float(found.max()), 'mean_m_s': float(found.mean())})
