@@ -257,7 +257,53 @@ def check_speed(speed_m_s: float) -> float:
     return v
 
 
-class Simulator:
+def check_step(dt_s: float) -> float:
+    """Validate a model step, s: finite and positive."""
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise InputError(f'model step dt_s must be positive, got {dt_s!r}')
+    return float(dt_s)
+
+
+class FixedStepSimulator:
+    """What every simulator keeps: fixed step ``dt_s``, step count, distance, state, status.
+
+    Shared by :class:`Simulator` and the plants' ``PlantSimulator``
+    (:mod:`shimmy_ros.core.run.plant_session`); a subclass gives ``n_states`` and
+    ``outputs()`` and sets ``dt_s`` (:func:`check_step`) before its first :meth:`reset`.
+    """
+
+    n_states: int = N_STATES
+
+    def reset(self, state: Optional[np.ndarray] = None, distance_m: float = 0.0,
+              keep_time: bool = False) -> None:
+        """Return to straight rolling (or the given state), at t = 0 and ``distance_m``.
+
+        ``keep_time`` keeps simulated time and distance running (a reset during a run).
+        """
+        n = self.n_states
+        state = np.zeros(n) if state is None else np.array(state, dtype=float)
+        if state.shape != (n,) or not np.all(np.isfinite(state)):
+            raise InputError(f'initial state must be {n} finite values, got {state!r}')
+        if not math.isfinite(distance_m):
+            raise InputError(f'distance must be finite, got {distance_m!r} m')
+        if not keep_time:
+            self.steps = 0
+            self.distance_m = float(distance_m)
+        self.state = state
+        self.status = Status.OK
+        self.last_outputs = self.outputs()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time, s (steps times the fixed step: no accumulated rounding)."""
+        return self.steps * self.dt_s
+
+    def outputs(self) -> np.ndarray:
+        """The outputs at the current state (the subclass's)."""
+        raise NotImplementedError
+
+
+class Simulator(FixedStepSimulator):
     """The gear model with its own time, state and distance travelled.
 
     ``advance`` steps the model with a given forward speed; after a non-finite or runaway
@@ -267,9 +313,7 @@ class Simulator:
 
     def __init__(self, params: GearParameters, profile: Optional[RunwayProfile] = None,
                  dt_s: float = DEFAULT_STEP_S):
-        if not (math.isfinite(dt_s) and dt_s > 0.0):
-            raise InputError(f'model step dt_s must be positive, got {dt_s!r}')
-        self.dt_s = float(dt_s)
+        self.dt_s = check_step(dt_s)
         self.set_parameters(params)
         self.profile = profile if profile is not None else flat()
         self.reset()
@@ -288,29 +332,6 @@ class Simulator:
     def set_profile(self, profile: RunwayProfile) -> None:
         """Swap the runway profile; distance travelled is kept."""
         self.profile = profile
-
-    def reset(self, state: Optional[np.ndarray] = None, distance_m: float = 0.0,
-              keep_time: bool = False) -> None:
-        """Return to straight rolling (or the given state), at t = 0 and ``distance_m``.
-
-        ``keep_time`` keeps simulated time and distance running (a reset during a run).
-        """
-        state = np.zeros(N_STATES) if state is None else np.array(state, dtype=float)
-        if state.shape != (N_STATES,) or not np.all(np.isfinite(state)):
-            raise InputError(f'initial state must be {N_STATES} finite values, got {state!r}')
-        if not math.isfinite(distance_m):
-            raise InputError(f'distance must be finite, got {distance_m!r} m')
-        if not keep_time:
-            self.steps = 0
-            self.distance_m = float(distance_m)
-        self.state = state
-        self.status = Status.OK
-        self.last_outputs = self.outputs()
-
-    @property
-    def time_s(self) -> float:
-        """Simulated time, s (steps times the fixed step: no accumulated rounding)."""
-        return self.steps * self.dt_s
 
     def disturb(self, psi_rad: float = PAPER_DISTURBANCE_RAD) -> None:
         """Add a shimmy-angle disturbance (the paper's 0.001 rad by default)."""

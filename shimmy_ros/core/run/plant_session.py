@@ -24,7 +24,8 @@ import numpy as np
 
 from shimmy_ros.core.analysis import stability
 from shimmy_ros.core.errors import DivergenceError, InputError
-from shimmy_ros.core.physics.integrate import check_speed, Segment, Status
+from shimmy_ros.core.physics.integrate import (check_speed, check_step, FixedStepSimulator,
+                                               Segment, Status)
 from shimmy_ros.core.physics.runway import flat, RunwayProfile
 from shimmy_ros.core.plants.base import PlantGear
 from shimmy_ros.core.run.session import GearSession, SpeedSchedule, VERDICT_WINDOW_S
@@ -40,14 +41,12 @@ def _rk4(f, x, v, dt, c):
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-class PlantSimulator:
+class PlantSimulator(FixedStepSimulator):
     """A plant with its own time, state and distance (the :class:`Simulator` interface)."""
 
     def __init__(self, gear: PlantGear, profile: Optional[RunwayProfile] = None,
                  dt_s: float = 1e-3):
-        if not (math.isfinite(dt_s) and dt_s > 0.0):
-            raise InputError(f'model step dt_s must be positive, got {dt_s!r}')
-        self.dt_s = float(dt_s)
+        self.dt_s = check_step(dt_s)
         self.set_parameters(gear)
         self.set_profile(profile if profile is not None else flat())
         self.last_speed_m_s = 0.0
@@ -67,26 +66,10 @@ class PlantSimulator:
                              f'vertical load): the runway must be flat', 'profile_unused')
         self.profile = profile
 
-    def reset(self, state: Optional[np.ndarray] = None, distance_m: float = 0.0,
-              keep_time: bool = False) -> None:
-        """Straight rolling (or the given state); ``keep_time`` keeps time and distance."""
-        n = self.plant.n_states
-        state = np.zeros(n) if state is None else np.array(state, dtype=float)
-        if state.shape != (n,) or not np.all(np.isfinite(state)):
-            raise InputError(f'initial state must be {n} finite values, got {state!r}')
-        if not math.isfinite(distance_m):
-            raise InputError(f'distance must be finite, got {distance_m!r} m')
-        if not keep_time:
-            self.steps = 0
-            self.distance_m = float(distance_m)
-        self.state = state
-        self.status = Status.OK
-        self.last_outputs = self.outputs()
-
     @property
-    def time_s(self) -> float:
-        """Simulated time, s."""
-        return self.steps * self.dt_s
+    def n_states(self) -> int:
+        """Length of the plant's state vector."""
+        return self.plant.n_states
 
     def disturb(self, psi_rad: float) -> None:
         """Add a disturbance to the shimmy angle (the plant's amplitude state)."""
