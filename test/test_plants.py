@@ -163,3 +163,11 @@ def test_somieski1997_is_the_matlab_files_torsion_model():
             y = rng.uniform(-1, 1, 3) * np.array([0.05, 5.0, scale])
             ref = _somieski_matlab(y, v)
             assert np.allclose(plant.rhs(y, v, c), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+def test_hopfdata_packing_begins_with_thota2009s():
+    # thota2009_hopfdata's wrench is thota2009's strut_wrench on its own coefficient vector:
+    # right only while its first 17 parameters are thota2009's, in the same order
+    thota, hopf = plants.get('thota2009'), plants.get('thota2009_hopfdata')
+    names = list(thota.parameters())
+    assert len(names) == 17 and list(hopf.parameters())[:17] == names

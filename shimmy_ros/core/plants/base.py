@@ -19,7 +19,8 @@ A plant is one module with one :class:`Plant` subclass. It declares
 A plant written in this module's style declares its parameters in :attr:`Plant.table`
 (declaration order is the packing order) and its compiled right-hand side (and wrench) as
 :attr:`Plant.compiled_rhs` (:attr:`Plant.compiled_wrench`); :func:`central_differences`
-is the one compiled central-difference Jacobian they share.
+is the one compiled central-difference Jacobian they share, :func:`lateral_wrench` the one
+``tire_wrench`` of those with a constant vertical load.
 
 Nothing outside :mod:`shimmy_ros.core.plants` asks which plant it has: analyses take a plant
 and call these methods.
@@ -110,6 +111,20 @@ def central_differences(rhs, x, v, c):
         xm[i] -= h
         jac[:, i] = (rhs(xp, v, c) - rhs(xm, v, c)) / (2.0 * h)
     return jac
+
+
+@njit
+def lateral_wrench(force_y, torque_z):
+    """The ``tire_wrench`` of a plant with a constant vertical load: (F_y, 0, M_z) as an array.
+
+    ``force_y``: the tire's side force, N; ``torque_z``: its moment about the strut (swivel)
+    axis, N m; force.z is 0 (no vertical dynamics).
+    """
+    out = np.empty(3)
+    out[0] = force_y
+    out[1] = 0.0
+    out[2] = torque_z
+    return out
 
 
 class Plant:

@@ -25,7 +25,8 @@ import math
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import central_differences, Joint, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import (central_differences, Joint, lateral_wrench, Parameter,
+                                         Plant, Quantity)
 
 _M = 'DST Matlab/parameterset.m'
 
@@ -62,10 +63,8 @@ _PARAMETERS = (
 
 
 @njit
-def _rhs(x, v, c):
-    a, e, i_z, fz, k_psi, c_f, c_m, damp, kappa, sigma, alpha_g, delta = (
-        c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11])
-    psi, psi_dot, lam = x[0], x[1], x[2]
+def _tire(lam, fz, c_f, c_m, sigma, alpha_g, delta):
+    """(F_y, M_z) at deflection lam: the bilinear side force and the sine aligning moment."""
     alpha = math.atan(lam / sigma)
     if abs(alpha) <= delta:
         f_y = c_f * fz * alpha
@@ -74,6 +73,15 @@ def _rhs(x, v, c):
     m_z = 0.0
     if abs(alpha) <= alpha_g:
         m_z = c_m * fz * (alpha_g / math.pi) * math.sin(math.pi * alpha / alpha_g)
+    return f_y, m_z
+
+
+@njit
+def _rhs(x, v, c):
+    a, e, i_z, fz, k_psi, c_f, c_m, damp, kappa, sigma, alpha_g, delta = (
+        c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11])
+    psi, psi_dot, lam = x[0], x[1], x[2]
+    f_y, m_z = _tire(lam, fz, c_f, c_m, sigma, alpha_g, delta)
     dx = np.empty(3)
     dx[0] = psi_dot
     dx[1] = (-k_psi * psi - damp * psi_dot + m_z - e * f_y - kappa * psi_dot / v) / i_z
@@ -92,19 +100,8 @@ def _jacobian(x, v, c):
 def _wrench(x, v, c):
     """(F_y, 0, M_z - e F_y): the side force and the tire's moment about the strut axis."""
     e, fz, c_f, c_m, sigma, alpha_g, delta = c[1], c[3], c[5], c[6], c[9], c[10], c[11]
-    alpha = math.atan(x[2] / sigma)
-    if abs(alpha) <= delta:
-        f_y = c_f * fz * alpha
-    else:
-        f_y = c_f * fz * delta * math.copysign(1.0, alpha)
-    m_z = 0.0
-    if abs(alpha) <= alpha_g:
-        m_z = c_m * fz * (alpha_g / math.pi) * math.sin(math.pi * alpha / alpha_g)
-    out = np.empty(3)
-    out[0] = f_y
-    out[1] = 0.0
-    out[2] = m_z - e * f_y
-    return out
+    f_y, m_z = _tire(x[2], fz, c_f, c_m, sigma, alpha_g, delta)
+    return lateral_wrench(f_y, m_z - e * f_y)
 
 
 class Somieski1997(Plant):

@@ -32,7 +32,8 @@ import math
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import central_differences, Joint, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import (central_differences, Joint, lateral_wrench, Parameter,
+                                         Plant, Quantity)
 
 _F = '5d.f STPNT'
 _K = '5d.f FUNC constant'
@@ -72,19 +73,32 @@ _PARAMETERS = (
 
 
 @njit
-def _rhs(x, v, c):
-    e, damp, fz, a, k_psi, kappa, tau = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
-    k_d, c_d, i_z, i_x, c_m, sigma, alpha_g = c[7], c[8], c[9], c[10], c[11], c[12], c[13]
-    r, length, k_f = c[14], c[15], c[16]
-    psi, psi_dot, delta, delta_dot, lam = x[0], x[1], x[2], x[3], x[4]
-    cos_tau = math.cos(tau)
-    e_eff = e * cos_tau + (r + e * math.sin(tau)) * math.tan(tau)
+def effective_trail(e, tau, r):
+    """e_eff = e cos(tau) + (R + e sin(tau)) tan(tau), m: the trail seen at rake tau."""
+    return e * math.cos(tau) + (r + e * math.sin(tau)) * math.tan(tau)
+
+
+@njit
+def tire_forces(lam, fz, c_m, sigma, alpha_g, k_f):
+    """(F_y, M_z) at deflection lam: the Magic-Formula-like side force, the aligning moment."""
     alpha = math.atan(lam / sigma)
     shape = math.atan(7.0 * lam / sigma)             # atan(7 tan alpha)
     f_y = k_f * shape * math.cos(0.95 * shape) * fz
     m_z = 0.0
     if abs(alpha) <= alpha_g:
         m_z = -fz * c_m * (alpha_g / math.pi) * math.sin(alpha * math.pi / alpha_g)
+    return f_y, m_z
+
+
+@njit
+def _rhs(x, v, c):
+    e, damp, fz, a, k_psi, kappa, tau = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    k_d, c_d, i_z, i_x, c_m, sigma, alpha_g = c[7], c[8], c[9], c[10], c[11], c[12], c[13]
+    r, length, k_f = c[14], c[15], c[16]
+    psi, psi_dot, delta, delta_dot, lam = x[0], x[1], x[2], x[3], x[4]
+    cos_tau = math.cos(tau)
+    e_eff = effective_trail(e, tau, r)
+    f_y, m_z = tire_forces(lam, fz, c_m, sigma, alpha_g, k_f)
     theta = psi * cos_tau
     dx = np.empty(5)
     dx[0] = psi_dot
@@ -107,23 +121,21 @@ def _jacobian(x, v, c):
 
 
 @njit
+def strut_wrench(lam, tau, c):
+    """(F_y, 0, M_z - e_eff F_y): the side force and the tire's moment about the strut axis.
+
+    At tire deflection lam (m) and rake tau (rad); ``c`` packed in this plant's order (that
+    of ``thota2009_hopfdata`` begins with the same 17 parameters).
+    """
+    e, fz, c_m, sigma, alpha_g, r, k_f = c[0], c[2], c[11], c[12], c[13], c[14], c[16]
+    f_y, m_z = tire_forces(lam, fz, c_m, sigma, alpha_g, k_f)
+    return lateral_wrench(f_y, m_z - effective_trail(e, tau, r) * f_y)
+
+
+@njit
 def _wrench(x, v, c):
-    """(F_y, 0, M_z - e_eff F_y): the side force and the tire's moment about the strut axis."""
-    e, fz, tau, c_m, sigma, alpha_g, r, k_f = c[0], c[2], c[6], c[11], c[12], c[13], c[14], \
-        c[16]
-    lam = x[4]
-    e_eff = e * math.cos(tau) + (r + e * math.sin(tau)) * math.tan(tau)
-    alpha = math.atan(lam / sigma)
-    shape = math.atan(7.0 * lam / sigma)
-    f_y = k_f * shape * math.cos(0.95 * shape) * fz
-    m_z = 0.0
-    if abs(alpha) <= alpha_g:
-        m_z = -fz * c_m * (alpha_g / math.pi) * math.sin(alpha * math.pi / alpha_g)
-    out = np.empty(3)
-    out[0] = f_y
-    out[1] = 0.0
-    out[2] = m_z - e_eff * f_y
-    return out
+    """:func:`strut_wrench` at the state's deflection and the rake tau."""
+    return strut_wrench(x[4], c[6], c)
 
 
 class Thota2009(Plant):

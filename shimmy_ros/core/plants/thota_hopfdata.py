@@ -24,6 +24,9 @@ side force's moment on the lateral bending with a plus sign:
 tau_b = tau + beta, theta = psi cos(tau_b), e_eff = e cos(tau_b) + (R + e sin(tau_b))
 tan(tau_b), alpha = atan(lambda / sigma), F_y = k_F F_z atan(7 tan alpha) cos(0.95 atan(7 tan
 alpha)), M_z = -c_M F_z (alpha_g / pi) sin(pi alpha / alpha_g) for |alpha| <= alpha_g, else 0.
+The tire law, e_eff and the wrench are those of ``thota2009``
+(:mod:`~shimmy_ros.core.plants.thota2009`), whose 17 parameters begin this plant's packing in
+the same order.
 
 Two values are in no file and are deduced from ``hopfdata.m`` itself (docs/plants_and_charts.md,
 "Why hopfdata.m is reproduced by this variant"): k_beta = 4e7 (its equilibrium column,
@@ -40,6 +43,7 @@ import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
 from shimmy_ros.core.plants.base import central_differences, Joint, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.thota2009 import effective_trail, strut_wrench, tire_forces
 
 _P = 'Matlab/parameterset.m'         # of Shimmy-3-DoF-new (the 4-DoF folder's is the same)
 _O = 'Matlab/odefile1.m'
@@ -98,17 +102,6 @@ _PARAMETERS = (
 
 
 @njit
-def _forces(lam, fz, c_m, sigma, alpha_g, k_f):
-    alpha = math.atan(lam / sigma)
-    shape = math.atan(7.0 * lam / sigma)             # atan(7 tan alpha)
-    f_y = k_f * shape * math.cos(0.95 * shape) * fz
-    m_z = 0.0
-    if abs(alpha) <= alpha_g:
-        m_z = -fz * c_m * (alpha_g / math.pi) * math.sin(alpha * math.pi / alpha_g)
-    return f_y, m_z
-
-
-@njit
 def _rhs(x, v, c):
     e, damp, fz, a, k_psi, kappa, tau = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
     k_d, c_d, i_z, i_x, c_m, sigma, alpha_g = c[7], c[8], c[9], c[10], c[11], c[12], c[13]
@@ -117,8 +110,8 @@ def _rhs(x, v, c):
     beta, beta_dot, lam = x[4], x[5], x[6]
     tau_b = tau + beta
     cos_t = math.cos(tau_b)
-    e_eff = e * cos_t + (r + e * math.sin(tau_b)) * math.tan(tau_b)
-    f_y, m_z = _forces(lam, fz, c_m, sigma, alpha_g, k_f)
+    e_eff = effective_trail(e, tau_b, r)
+    f_y, m_z = tire_forces(lam, fz, c_m, sigma, alpha_g, k_f)
     theta = psi * cos_t
     dx = np.empty(7)
     dx[0] = psi_dot
@@ -143,17 +136,8 @@ def _jacobian(x, v, c):
 
 @njit
 def _wrench(x, v, c):
-    """(F_y, 0, M_z - e_eff F_y): the side force and the tire's moment about the strut axis."""
-    e, fz, tau, c_m, sigma, alpha_g = c[0], c[2], c[6], c[11], c[12], c[13]
-    r, k_f = c[14], c[16]
-    tau_b = tau + x[4]
-    e_eff = e * math.cos(tau_b) + (r + e * math.sin(tau_b)) * math.tan(tau_b)
-    f_y, m_z = _forces(x[6], fz, c_m, sigma, alpha_g, k_f)
-    out = np.empty(3)
-    out[0] = f_y
-    out[1] = 0.0
-    out[2] = m_z - e_eff * f_y
-    return out
+    """thota2009's :func:`~shimmy_ros.core.plants.thota2009.strut_wrench` at rake tau + beta."""
+    return strut_wrench(x[6], c[6] + x[4], c)
 
 
 def static_bending(c) -> float:

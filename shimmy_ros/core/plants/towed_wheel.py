@@ -28,7 +28,7 @@ from typing import Mapping, Tuple
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import Joint, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import Joint, lateral_wrench, Parameter, Plant, Quantity
 
 _CHOSEN = 'chosen for the analytic check (light nose-wheel order of magnitude)'
 
@@ -89,11 +89,7 @@ def _wrench(x, v, c):
     """(F_y, 0, -(e + C_M / C_F) F_y): side force, moment about the swivel axis."""
     e, c_f, c_m, f_max = c[3], c[6], c[7], c[8]
     f_y = f_max * math.tanh(c_f * x[2] / f_max)
-    out = np.empty(3)
-    out[0] = f_y
-    out[1] = 0.0
-    out[2] = -(e + c_m / c_f) * f_y
-    return out
+    return lateral_wrench(f_y, -(e + c_m / c_f) * f_y)
 
 
 class TowedWheel(Plant):
