@@ -116,15 +116,18 @@ class TowedWheel(Plant):
         return {'torsional': (0, 1.0)}
 
 
+def _linear_coefficients(values: Mapping[str, float]) -> Tuple[float, ...]:
+    """(I, k, c, e, a, sigma, D) of the linearised model, D = e C_F + C_M (module docstring)."""
+    e = values['caster_length_m']
+    return (values['yaw_inertia_kg_m2'], values['torsional_stiffness_nm_per_rad'],
+            values['torsional_damping_nm_s_per_rad'], e, values['contact_half_length_m'],
+            values['relaxation_length_m'],
+            e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad'])
+
+
 def characteristic_polynomial(values: Mapping[str, float], v: float) -> Tuple[float, ...]:
     """(a0, a1, a2, a3) of a0 s^3 + a1 s^2 + a2 s + a3 at speed v (module docstring)."""
-    inertia = values['yaw_inertia_kg_m2']
-    k = values['torsional_stiffness_nm_per_rad']
-    c = values['torsional_damping_nm_s_per_rad']
-    e = values['caster_length_m']
-    a = values['contact_half_length_m']
-    sigma = values['relaxation_length_m']
-    d = e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad']
+    inertia, k, c, e, a, sigma, d = _linear_coefficients(values)
     return (inertia * sigma, inertia * v + c * sigma, c * v + k * sigma + d * (e - a),
             (k + d) * v)
 
@@ -135,13 +138,7 @@ def hopf_speeds(values: Mapping[str, float]) -> Tuple[float, ...]:
     The quadratic I c V^2 + (I D (e - a - sigma) + c^2 sigma) V + c sigma (k sigma + D (e - a))
     = 0.
     """
-    inertia = values['yaw_inertia_kg_m2']
-    k = values['torsional_stiffness_nm_per_rad']
-    c = values['torsional_damping_nm_s_per_rad']
-    e = values['caster_length_m']
-    a = values['contact_half_length_m']
-    sigma = values['relaxation_length_m']
-    d = e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad']
+    inertia, k, c, e, a, sigma, d = _linear_coefficients(values)
     qa = inertia * c
     qb = inertia * d * (e - a - sigma) + c * c * sigma
     qc = c * sigma * (k * sigma + d * (e - a))
@@ -154,12 +151,7 @@ def hopf_speeds(values: Mapping[str, float]) -> Tuple[float, ...]:
 
 def boundary_stiffness(values: Mapping[str, float], v: float) -> float:
     """The torsional stiffness k on the stability boundary at speed v, N m/rad."""
-    inertia = values['yaw_inertia_kg_m2']
-    c = values['torsional_damping_nm_s_per_rad']
-    e = values['caster_length_m']
-    a = values['contact_half_length_m']
-    sigma = values['relaxation_length_m']
-    d = e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad']
+    inertia, _, c, e, a, sigma, d = _linear_coefficients(values)
     return -(inertia * c * v * v + (inertia * d * (e - a - sigma) + c * c * sigma) * v
              + c * sigma * d * (e - a)) / (c * sigma * sigma)
 
