@@ -20,7 +20,8 @@ A plant written in this module's style declares its parameters in :attr:`Plant.t
 (declaration order is the packing order) and its compiled right-hand side (and wrench) as
 :attr:`Plant.compiled_rhs` (:attr:`Plant.compiled_wrench`); :func:`central_differences`
 is the one compiled central-difference Jacobian they share, :func:`lateral_wrench` the one
-``tire_wrench`` of those with a constant vertical load.
+``tire_wrench`` of those with a constant vertical load. :class:`TorsionOnlyPlant` declares
+the joint and the mode family of a gear whose one degree of freedom is the torsion.
 
 Nothing outside :mod:`shimmy_ros.core.plants` asks which plant it has: analyses take a plant
 and call these methods.
@@ -426,6 +427,21 @@ def finite_difference_jacobian(rhs, x, v, c, relative: float = 1e-7) -> np.ndarr
         xm[i] -= h
         jac[:, i] = (np.asarray(rhs(xp, v, c)) - np.asarray(rhs(xm, v, c))) / (2.0 * h)
     return jac
+
+
+class TorsionOnlyPlant(Plant):
+    """A gear whose one degree of freedom is the torsion (shimmy) angle psi, state 0.
+
+    Its one joint is ``shimmy`` (psi) and its one mode family the torsional; psi_dot and a
+    tire state follow in the subclass's :attr:`states`.
+    """
+
+    joints = (('shimmy', 0),)
+    amplitude_state = 0
+
+    def mode_weights(self, values):
+        """One mode family: torsional (psi)."""
+        return {'torsional': (0, 1.0)}
 
 
 class PlantGear:

@@ -26,7 +26,7 @@ import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
 from shimmy_ros.core.plants.base import (central_differences, Joint, lateral_wrench, Parameter,
-                                         Plant, Quantity)
+                                         Quantity, TorsionOnlyPlant)
 
 _M = 'DST Matlab/parameterset.m'
 
@@ -104,7 +104,7 @@ def _wrench(x, v, c):
     return lateral_wrench(f_y, m_z - e * f_y)
 
 
-class Somieski1997(Plant):
+class Somieski1997(TorsionOnlyPlant):
     """Torsion-only nose gear, stretched-string tire, bilinear side force (3 states)."""
 
     name = 'somieski1997'
@@ -114,15 +114,9 @@ class Somieski1997(Plant):
     states = (Quantity('psi', 'rad', 'torsion (shimmy) angle'),
               Quantity('psi_dot', 'rad/s', 'torsion rate'),
               Quantity('lambda', 'm', 'tire lateral deflection'))
-    joints = (('shimmy', 0),)
-    amplitude_state = 0
     table = _PARAMETERS
     compiled_rhs = staticmethod(_rhs)
     compiled_jacobian = staticmethod(_jacobian)
     compiled_wrench = staticmethod(_wrench)
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2))
     runaway_limits = ((0, math.pi / 2.0), (2, 1.0))
-
-    def mode_weights(self, values):
-        """One mode family: torsional."""
-        return {'torsional': (0, 1.0)}

@@ -28,7 +28,8 @@ from typing import Mapping, Tuple
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import Joint, lateral_wrench, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import (Joint, lateral_wrench, Parameter, Quantity,
+                                         TorsionOnlyPlant)
 
 _CHOSEN = 'chosen for the analytic check (light nose-wheel order of magnitude)'
 
@@ -92,7 +93,7 @@ def _wrench(x, v, c):
     return lateral_wrench(f_y, -(e + c_m / c_f) * f_y)
 
 
-class TowedWheel(Plant):
+class TowedWheel(TorsionOnlyPlant):
     """Castered wheel, elastic king-pin, straight-tangent tire (3 states)."""
 
     name = 'towed_wheel'
@@ -102,18 +103,12 @@ class TowedWheel(Plant):
     states = (Quantity('psi', 'rad', 'swivel (shimmy) angle'),
               Quantity('psi_dot', 'rad/s', 'swivel rate'),
               Quantity('alpha', 'rad', 'tire slip angle lambda / sigma'))
-    joints = (('shimmy', 0),)
-    amplitude_state = 0
     table = _PARAMETERS
     compiled_rhs = staticmethod(_rhs)
     compiled_jacobian = staticmethod(_jacobian)
     compiled_wrench = staticmethod(_wrench)
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2, None, 'relaxation_length_m'))
     runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 2.0))
-
-    def mode_weights(self, values):
-        """One mode family: the shimmy (psi)."""
-        return {'torsional': (0, 1.0)}
 
 
 def _linear_coefficients(values: Mapping[str, float]) -> Tuple[float, ...]:
