@@ -374,32 +374,12 @@ def _outside(cyc: Cycle) -> int:
     return int(np.sum(np.abs(_ranked(cyc)) > 1.0))
 
 
-def _locate_crossing(problem: CycleProblem, y0, y1, index: int):
-    """(cycle, multiplier) where the multiplier ranked ``index`` crosses |mu| = 1."""
-    from scipy.optimize import brentq
-    w = problem.weights()
-    chord = y1 - y0
-    row = chord * w
+def _root_on_chord(problem: CycleProblem, y0, y1, measure) -> Optional[np.ndarray]:
+    """The solution between y0 and y1 where ``measure(y)`` changes sign (Brent on the chord).
 
-    def on_chord(s):
-        pred = y0 + s * chord
-        found = problem.solve(pred, row, float(row @ pred))
-        return None if found is None else problem.cycle(found[0])
-
-    def g(s):
-        cyc = on_chord(s)
-        return np.nan if cyc is None else float(np.log(np.abs(_ranked(cyc)[index])))
-
-    try:
-        s = brentq(g, 0.0, 1.0, xtol=1e-10)
-    except ValueError:
-        return None
-    cyc = on_chord(s)
-    return None if cyc is None else (cyc, complex(_ranked(cyc)[index]))
-
-
-def _locate_fold(problem: CycleProblem, y0, y1, t0) -> Optional[np.ndarray]:
-    """The point between y0 and y1 where the tangent's speed component vanishes."""
+    Each trial point is a fraction s of the chord, solved with the chord as the arclength
+    row; None when ``measure`` does not change sign there or the last solve fails.
+    """
     from scipy.optimize import brentq
     w = problem.weights()
     chord = y1 - y0
@@ -412,13 +392,30 @@ def _locate_fold(problem: CycleProblem, y0, y1, t0) -> Optional[np.ndarray]:
 
     def g(s):
         y = on_chord(s)
-        return np.nan if y is None else float(problem.tangent(y, t0)[-1])
+        return np.nan if y is None else measure(y)
 
     try:
         s = brentq(g, 0.0, 1.0, xtol=1e-10)
     except ValueError:
         return None
     return on_chord(s)
+
+
+def _locate_crossing(problem: CycleProblem, y0, y1, index: int):
+    """(cycle, multiplier) where the multiplier ranked ``index`` crosses |mu| = 1."""
+    def log_modulus(y):
+        return float(np.log(np.abs(_ranked(problem.cycle(y))[index])))
+
+    y = _root_on_chord(problem, y0, y1, log_modulus)
+    if y is None:
+        return None
+    cyc = problem.cycle(y)
+    return cyc, complex(_ranked(cyc)[index])
+
+
+def _locate_fold(problem: CycleProblem, y0, y1, t0) -> Optional[np.ndarray]:
+    """The point between y0 and y1 where the tangent's speed component vanishes."""
+    return _root_on_chord(problem, y0, y1, lambda y: float(problem.tangent(y, t0)[-1]))
 
 
 def cycles_at(plant: Plant, values: Mapping[str, Any], branch: CycleBranch,
