@@ -28,7 +28,8 @@ from typing import Mapping, Tuple
 import numpy as np
 
 from shimmy_ros.core.physics.compiled import njit
-from shimmy_ros.core.plants.base import Joint, Parameter, Plant, Quantity
+from shimmy_ros.core.plants.base import (Joint, lateral_wrench, Parameter, Quantity,
+                                         TorsionOnlyPlant)
 
 _CHOSEN = 'chosen for the analytic check (light nose-wheel order of magnitude)'
 
@@ -89,14 +90,10 @@ def _wrench(x, v, c):
     """(F_y, 0, -(e + C_M / C_F) F_y): side force, moment about the swivel axis."""
     e, c_f, c_m, f_max = c[3], c[6], c[7], c[8]
     f_y = f_max * math.tanh(c_f * x[2] / f_max)
-    out = np.empty(3)
-    out[0] = f_y
-    out[1] = 0.0
-    out[2] = -(e + c_m / c_f) * f_y
-    return out
+    return lateral_wrench(f_y, -(e + c_m / c_f) * f_y)
 
 
-class TowedWheel(Plant):
+class TowedWheel(TorsionOnlyPlant):
     """Castered wheel, elastic king-pin, straight-tangent tire (3 states)."""
 
     name = 'towed_wheel'
@@ -106,8 +103,6 @@ class TowedWheel(Plant):
     states = (Quantity('psi', 'rad', 'swivel (shimmy) angle'),
               Quantity('psi_dot', 'rad/s', 'swivel rate'),
               Quantity('alpha', 'rad', 'tire slip angle lambda / sigma'))
-    joints = (('shimmy', 0),)
-    amplitude_state = 0
     table = _PARAMETERS
     compiled_rhs = staticmethod(_rhs)
     compiled_jacobian = staticmethod(_jacobian)
@@ -115,20 +110,19 @@ class TowedWheel(Plant):
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2, None, 'relaxation_length_m'))
     runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 2.0))
 
-    def mode_weights(self, values):
-        """One mode family: the shimmy (psi)."""
-        return {'torsional': (0, 1.0)}
+
+def _linear_coefficients(values: Mapping[str, float]) -> Tuple[float, ...]:
+    """(I, k, c, e, a, sigma, D) of the linearised model, D = e C_F + C_M (module docstring)."""
+    e = values['caster_length_m']
+    return (values['yaw_inertia_kg_m2'], values['torsional_stiffness_nm_per_rad'],
+            values['torsional_damping_nm_s_per_rad'], e, values['contact_half_length_m'],
+            values['relaxation_length_m'],
+            e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad'])
 
 
 def characteristic_polynomial(values: Mapping[str, float], v: float) -> Tuple[float, ...]:
     """(a0, a1, a2, a3) of a0 s^3 + a1 s^2 + a2 s + a3 at speed v (module docstring)."""
-    inertia = values['yaw_inertia_kg_m2']
-    k = values['torsional_stiffness_nm_per_rad']
-    c = values['torsional_damping_nm_s_per_rad']
-    e = values['caster_length_m']
-    a = values['contact_half_length_m']
-    sigma = values['relaxation_length_m']
-    d = e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad']
+    inertia, k, c, e, a, sigma, d = _linear_coefficients(values)
     return (inertia * sigma, inertia * v + c * sigma, c * v + k * sigma + d * (e - a),
             (k + d) * v)
 
@@ -139,13 +133,7 @@ def hopf_speeds(values: Mapping[str, float]) -> Tuple[float, ...]:
     The quadratic I c V^2 + (I D (e - a - sigma) + c^2 sigma) V + c sigma (k sigma + D (e - a))
     = 0.
     """
-    inertia = values['yaw_inertia_kg_m2']
-    k = values['torsional_stiffness_nm_per_rad']
-    c = values['torsional_damping_nm_s_per_rad']
-    e = values['caster_length_m']
-    a = values['contact_half_length_m']
-    sigma = values['relaxation_length_m']
-    d = e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad']
+    inertia, k, c, e, a, sigma, d = _linear_coefficients(values)
     qa = inertia * c
     qb = inertia * d * (e - a - sigma) + c * c * sigma
     qc = c * sigma * (k * sigma + d * (e - a))
@@ -158,12 +146,7 @@ def hopf_speeds(values: Mapping[str, float]) -> Tuple[float, ...]:
 
 def boundary_stiffness(values: Mapping[str, float], v: float) -> float:
     """The torsional stiffness k on the stability boundary at speed v, N m/rad."""
-    inertia = values['yaw_inertia_kg_m2']
-    c = values['torsional_damping_nm_s_per_rad']
-    e = values['caster_length_m']
-    a = values['contact_half_length_m']
-    sigma = values['relaxation_length_m']
-    d = e * values['cornering_stiffness_n_per_rad'] + values['aligning_stiffness_nm_per_rad']
+    inertia, _, c, e, a, sigma, d = _linear_coefficients(values)
     return -(inertia * c * v * v + (inertia * d * (e - a - sigma) + c * c * sigma) * v
              + c * sigma * d * (e - a)) / (c * sigma * sigma)
 
