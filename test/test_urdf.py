@@ -17,6 +17,7 @@ from conftest import REPO
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.geometry.gear import dsj2023_gear
 from shimmy_ros.core.geometry.urdf import gear_urdf
+from shimmy_ros.core.plants import get
 from shimmy_ros.tools import urdf_cli
 
 GEAR_FILE = REPO / 'config' / 'light_aircraft_nose_gear.yaml'
@@ -159,12 +160,15 @@ def test_shimmy_urdf_prints_the_shipped_resource(tmp_path, capsys):
         abs=1e-12)
 
 
-def test_a_plant_without_geometry_and_a_bad_file_get_one_line(tmp_path, capsys):
-    towed = tmp_path / 'towed.yaml'
-    towed.write_text('model: towed_wheel\n')
-    assert urdf_cli.main([str(towed)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and 'towed_wheel' in err[0] and 'geometry' in err[0]
+def test_another_plants_gear_is_drawn_and_a_bad_file_gets_one_line(tmp_path, capsys):
+    towed = tmp_path / 'towed.yaml'              # (every plant has one: test_plant_geometry)
+    towed.write_text('model: towed_wheel\n' + '\n'.join(
+        f'{k}: {v!r}' for k, v in get('towed_wheel').defaults().items()) + '\n')
+    assert urdf_cli.main([str(towed)]) == 0
+    robot = _parsed(capsys.readouterr().out)
+    assert sorted(robot.actuated_joint_names) == ['lambda', 'psi']
+    assert urdf_cli.main(['--model', 'towed_wheel']) == 0
+    assert '<robot name="towed_wheel_gear">' in capsys.readouterr().out
     bad = tmp_path / 'bad.yaml'
     bad.write_text(GEAR_FILE.read_text().replace('wheel_radius_m: 0.18', 'wheel_radius_m: -1.0'))
     assert urdf_cli.main([str(bad)]) == 2

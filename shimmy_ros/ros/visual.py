@@ -13,7 +13,7 @@ from typing import Dict, Optional, Tuple
 
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.geometry.markers import MarkerMaker
-from shimmy_ros.core.geometry.tf import geometry_of, RunTf
+from shimmy_ros.core.geometry.tf import geometry_or_reason, RunTf
 from shimmy_ros.ros.interfaces import message_class, to_qos
 
 
@@ -35,9 +35,10 @@ class Visualisation:
         self.names: Dict[str, str] = {}
         self.tf: Optional[RunTf] = None
         self._pubs = {}
-        drawable = geometry_of(session.params) is not None
-        if settings['tf.enabled'] and not drawable:
-            log.info('this plant declares no geometry: no /robot_description or /tf')
+        gear, reason = geometry_or_reason(session.params)
+        drawable = gear is not None
+        if (settings['tf.enabled'] or settings['markers.enabled']) and not drawable:
+            log.warning(f'{reason}: no /robot_description, /tf or markers')
         if settings['tf.enabled'] and drawable:
             extra = [(msgs.IMU_FRAME, settings['sensors.imu.frame_id'])]
             self.tf = RunTf(session.params, session.period_s, settings['tf.rate_hz'], library,
@@ -58,9 +59,9 @@ class Visualisation:
             self._pubs['robot_description'].publish(self.tf.description)
         self.markers: Optional[MarkerMaker] = None
         if settings['markers.enabled'] and drawable:
-            gear = self.tf.gear if self.tf is not None else RunTf(
-                session.params, session.period_s, 0.0, library).gear
-            self.markers = MarkerMaker(gear, session.params.wheel_radius_m,
+            source = self.tf if self.tf is not None else RunTf(
+                session.params, session.period_s, 0.0, library)
+            self.markers = MarkerMaker(source.gear, source.wheel_radius_m,
                                        settings['markers.force_scale_m_per_n'],
                                        settings['markers.trace_points'], library)
             self._markers_every = max(1, int(round(1.0 / (settings['markers.rate_hz']

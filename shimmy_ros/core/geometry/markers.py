@@ -11,7 +11,7 @@ Three markers, all stamped with the states' stamp:
 """
 
 import collections
-from typing import Any, Dict, Sequence
+from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -46,10 +46,12 @@ def empty_message(codec: Codec) -> Dict[str, Any]:
 class MarkerMaker:
     """The MarkerArray of one period (see the module docstring)."""
 
-    def __init__(self, gear: GearModel, wheel_radius_m: float, force_scale_m_per_n: float,
-                 trace_points: int, library: MessageLibrary = None):
+    def __init__(self, gear: GearModel, wheel_radius_m: Optional[float],
+                 force_scale_m_per_n: float, trace_points: int,
+                 library: MessageLibrary = None):
         self.gear = gear
-        self.wheel_radius_m = float(wheel_radius_m)
+        # (None: a plant without a wheel radius; no wheel joint, the distance stays 0)
+        self.wheel_radius_m = 0.0 if wheel_radius_m is None else float(wheel_radius_m)
         self.scale = float(force_scale_m_per_n)
         self.trace = collections.deque(maxlen=int(trace_points))
         self.codec = (library or MessageLibrary()).codec(MARKER_ARRAY)
@@ -83,7 +85,8 @@ class MarkerMaker:
         """The MarkerArray at this period (the trace grows by this period's contact point)."""
         contact = self.contact_on_runway(positions)
         self.trace.append(contact)
-        s = float(positions[list(self.gear.joint_names).index('wheel')]) * self.wheel_radius_m
+        named = dict(zip(self.gear.joint_names, positions))
+        s = float(named.get('wheel', 0.0)) * self.wheel_radius_m
         lo, hi = s - PROFILE_BEHIND_M, s + PROFILE_AHEAD_M
         grid = np.linspace(lo, hi, PROFILE_POINTS)
         z = np.interp(grid, profile_s, profile_z)

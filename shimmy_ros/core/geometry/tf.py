@@ -13,6 +13,7 @@ and in offline runs, so a re-simulation reproduces /tf byte for byte.
 import struct
 from typing import List, Optional, Sequence, Tuple
 
+from shimmy_ros.core.errors import ParameterError
 from shimmy_ros.core.formats.cdr import CdrError, DefinitionError, MessageLibrary
 from shimmy_ros.core.geometry.gear import GearModel
 from shimmy_ros.core.geometry.tree import Joint
@@ -145,21 +146,38 @@ def every_periods(rate_hz: float, period_s: float) -> int:
     return max(1, int(round(1.0 / (rate_hz * period_s))))
 
 
-def plants_name(params) -> str:
-    """The name of the plant a run's values belong to."""
+def geometry_or_reason(params):
+    """(kinematic tree of a run's gear, None) or (None, why it has none).
+
+    ``params``: dsj2023 values or a PlantGear. None when the plant declares no geometry
+    (:meth:`Plant.geometry`) or its values draw none (a wheel that does not fit under the
+    strut): the run carries no /robot_description or /tf, and the simulation runs on.
+    """
     from shimmy_ros.core import plants
-    return plants.plant_of(params).name
+    plant = plants.plant_of(params)
+    values = params.values if isinstance(params, plants.PlantGear) else params.to_dict()
+    try:
+        gear = plant.geometry(values)
+    except ParameterError as exc:
+        return None, str(exc)
+    return gear, (None if gear is not None else f'plant {plant.name!r} declares no geometry')
 
 
 def geometry_of(params):
-    """The kinematic tree of a run's gear (dsj2023 values or a PlantGear), or None.
+    """The kinematic tree of a run's gear, or None (:func:`geometry_or_reason`)."""
+    return geometry_or_reason(params)[0]
 
-    None when the plant declares no geometry (:meth:`Plant.geometry`): its runs carry no
-    /robot_description or /tf.
+
+def wheel_radius_of(params) -> Optional[float]:
+    """The wheel radius (m) that turns a run's ``wheel`` joint into distance, or None.
+
+    None for a plant without a wheel radius (:attr:`Plant.wheel_radius`): no ``wheel``
+    joint, and ``runway`` -> ``base_link`` stays at the runway's origin.
     """
     from shimmy_ros.core import plants
+    name = plants.plant_of(params).wheel_radius
     values = params.values if isinstance(params, plants.PlantGear) else params.to_dict()
-    return plants.plant_of(params).geometry(values)
+    return None if name is None else float(values[name])
 
 
 class RunTf:
@@ -174,14 +192,14 @@ class RunTf:
 
     def __init__(self, params, period_s: float, rate_hz: float,
                  library: Optional[MessageLibrary] = None, extra_frames=()):
-        gear = geometry_of(params)
+        gear, reason = geometry_or_reason(params)
         if gear is None:
-            raise DefinitionError(f'plant {plants_name(params)!r} has no geometry: no URDF '
-                                  f'or /tf for its runs')
-        values = params.to_dict()
+            raise DefinitionError(f'{reason}: no URDF or /tf for its runs')
         self.gear = gear
+        #: the wheel radius of the ``wheel`` joint (None: the plant has none), m
+        self.wheel_radius_m = wheel_radius_of(params)
         library = library or MessageLibrary()
-        self.encoder = TfEncoder(gear, library, values['wheel_radius_m'])
+        self.encoder = TfEncoder(gear, library, self.wheel_radius_m or 1.0)
         self.every = every_periods(rate_hz, period_s)
         self.description = library.codec('std_msgs/msg/String').encode(
             robot_description(gear, f'{gear.tree.name}: the URDF gear_sim publishes'))

@@ -129,3 +129,8 @@ class Somieski1997(Plant):
     def mode_weights(self, values):
         """One mode family: torsional."""
         return {'torsional': (0, 1.0)}
+
+    def geometry(self, values):
+        """The gear's kinematic tree (:mod:`shimmy_ros.core.geometry.plants`)."""
+        from shimmy_ros.core.geometry.plants import somieski1997_gear
+        return somieski1997_gear(values)

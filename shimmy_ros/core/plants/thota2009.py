@@ -152,3 +152,8 @@ class Thota2009(Plant):
         """Torsional (psi, sqrt I_z) and lateral (delta, sqrt I_x)."""
         return {'torsional': (0, values['yaw_inertia_kg_m2'] ** 0.5),
                 'lateral': (2, values['bending_inertia_kg_m2'] ** 0.5)}
+
+    def geometry(self, values):
+        """The gear's kinematic tree (:mod:`shimmy_ros.core.geometry.plants`)."""
+        from shimmy_ros.core.geometry.plants import thota2009_gear
+        return thota2009_gear(values)

@@ -206,3 +206,8 @@ class ThotaHopfdata(Plant):
         return {'torsional': (0, values['yaw_inertia_kg_m2'] ** 0.5),
                 'lateral': (2, values['bending_inertia_kg_m2'] ** 0.5),
                 'longitudinal': (4, values['longitudinal_inertia_kg_m2'] ** 0.5)}
+
+    def geometry(self, values):
+        """The gear's kinematic tree (:mod:`shimmy_ros.core.geometry.plants`)."""
+        from shimmy_ros.core.geometry.plants import thota_hopfdata_gear
+        return thota_hopfdata_gear(values)

@@ -119,6 +119,11 @@ class TowedWheel(Plant):
         """One mode family: the shimmy (psi)."""
         return {'torsional': (0, 1.0)}
 
+    def geometry(self, values):
+        """The gear's kinematic tree (:mod:`shimmy_ros.core.geometry.plants`)."""
+        from shimmy_ros.core.geometry.plants import towed_wheel_gear
+        return towed_wheel_gear(values)
+
 
 def characteristic_polynomial(values: Mapping[str, float], v: float) -> Tuple[float, ...]:
     """(a0, a1, a2, a3) of a0 s^3 + a1 s^2 + a2 s + a3 at speed v (module docstring)."""
