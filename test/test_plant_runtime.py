@@ -17,6 +17,7 @@ import pytest
 from conftest import REPO
 from rosutil import set_parameter
 from shimmy_ros.core.formats import mcap_io
+from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.plants import base, get, thota2009, towed_wheel
 from shimmy_ros.tools import report_cli, resimulate_cli, simulate_cli, study_cli
 
@@ -141,14 +142,27 @@ def test_the_shared_compiled_jacobian_is_the_central_difference_one():
 
 def test_node_runs_a_non_default_plant_over_dds(run):
     node, probe = run(f'gear_file:={_gear_file("somieski1997")}', 'publish_rate_hz:=200.0',
-                      'velocity.constant_m_s:=8.0', 'model_step_s:=0.001')
+                      'velocity.constant_m_s:=8.0', 'model_step_s:=0.001',
+                      'markers.enabled:=true')
     states = probe.subscribe('gear_states')
+    tf, markers = probe.subscribe('tf'), probe.subscribe('markers')
     probe.subscribe('diagnostics')
-    probe.spin_until(lambda: len(states) >= 50, timeout=90.0,    # (a cold start compiles)
-                     what='50 gear_states')
+    probe.spin_until(lambda: len(states) >= 50 and tf and markers,
+                     timeout=90.0, what='50 gear_states, /tf and markers')  # (cold: compiles)
     for _, m in states:
         assert m['name'] == JOINTS['somieski1997']
         assert all(math.isfinite(x) for x in m['position'] + m['velocity'])
+    # its /tf turns the fork by the states' psi (test_plant_geometry: every plant's files)
+    psi = {msgs.stamp_to_ns(m['header']['stamp']): m['position'][0] for _, m in states}
+    matched = 0
+    for _, message in tf:
+        fork = {t['child_frame_id']: t for t in message['transforms']}['nose_gear_fork']
+        stamp = msgs.stamp_to_ns(fork['header']['stamp'])
+        if stamp in psi:
+            assert fork['transform']['rotation']['z'] == pytest.approx(
+                math.sin(psi[stamp] / 2), abs=1e-15)
+            matched += 1
+    assert matched > 0 and markers[0][1]['markers'][0]['ns'] == 'tire_force'
     status = probe.wait_diagnostics(lambda v: v.get('critical_velocity_m_s') not in
                                     (None, 'pending'), 'critical velocity',
                                     timeout=120.0)     # (a cold start compiles the analysis)
