@@ -45,6 +45,10 @@ HAND = {'towed_wheel': (0.0, 0.1, 0.18, 0.68),
         'thota2009': (0.2571, 0.16, 0.362, 2.5 * math.cos(0.2571)),
         'thota2009_hopfdata': (0.1571, 0.12, 0.362, 2.5 * math.cos(0.1571))}
 
+#: The trail at rest, m: e_eff of HAND's values (worked by hand to 6 digits).
+TRAIL_M = {'towed_wheel': 0.1, 'somieski1997': 0.12, 'thota2009': 0.260614,
+           'thota2009_hopfdata': 0.178839}
+
 
 def _gear_file(name):
     return REPO / 'config' / f'plant_{name}.yaml'
@@ -115,6 +119,7 @@ def test_at_rest_the_trail_and_height_are_the_plants_own(name):
     ground_x = strut[0, 3] + t * axis[0]                  # the strut axis meets the runway
     e_eff = e * math.cos(tau) + (r + e * math.sin(tau)) * math.tan(tau)
     assert ground_x - contact[0, 3] == pytest.approx(e_eff, abs=1e-12)
+    assert e_eff == pytest.approx(TRAIL_M[name], abs=5e-7)
     if tau == 0.0:
         assert e_eff == e                                  # the towed wheel's trail
     assert contact[:3, 3] == pytest.approx(_expected_contact(name), abs=1e-12)

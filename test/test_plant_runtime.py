@@ -106,8 +106,8 @@ def test_a_plant_run_resimulates_byte_for_byte(tmp_path):
     again = tmp_path / 'again.mcap'
     assert resimulate_cli.main([str(path), '-o', str(again), '--quiet']) == 0
     first, second = mcap_io.read_run(path), mcap_io.read_run(again)
-    for topic in ('/gear_states', '/tire_wrench'):
-        assert second.channels[topic].messages == first.channels[topic].messages
+    for topic in ('/gear_states', '/tire_wrench', '/robot_description', '/tf_static', '/tf'):
+        assert second.channels[topic].messages == first.channels[topic].messages, topic
 
 
 def test_report_reads_a_plant_run_and_one_without_a_wheel_joint(tmp_path, capsys):
