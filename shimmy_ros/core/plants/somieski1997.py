@@ -120,3 +120,8 @@ class Somieski1997(TorsionOnlyPlant):
     compiled_wrench = staticmethod(_wrench)
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2))
     runaway_limits = ((0, math.pi / 2.0), (2, 1.0))
+
+    def geometry(self, values):
+        """The gear's kinematic tree (:mod:`shimmy_ros.core.geometry.plants`)."""
+        from shimmy_ros.core.geometry.plants import somieski1997_gear
+        return somieski1997_gear(values)

@@ -110,6 +110,11 @@ class TowedWheel(TorsionOnlyPlant):
     gear_states = (Joint('psi', 0, 1), Joint('lambda', 2, None, 'relaxation_length_m'))
     runaway_limits = ((0, math.pi / 2.0), (2, math.pi / 2.0))
 
+    def geometry(self, values):
+        """The gear's kinematic tree (:mod:`shimmy_ros.core.geometry.plants`)."""
+        from shimmy_ros.core.geometry.plants import towed_wheel_gear
+        return towed_wheel_gear(values)
+
 
 def _linear_coefficients(values: Mapping[str, float]) -> Tuple[float, ...]:
     """(I, k, c, e, a, sigma, D) of the linearised model, D = e C_F + C_M (module docstring)."""
