@@ -23,22 +23,16 @@ cache load). Exits 1 when a target is missed, naming it.
 Run: python bench/bench_continuation.py [--repeat N]
 """
 
-import os
+import argparse
+import importlib.util
+from pathlib import Path
+import shutil
+import sys
+import tempfile
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-os.environ.setdefault('NUMBA_NUM_THREADS', '1')
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-import importlib.util  # noqa: E402
-from pathlib import Path  # noqa: E402
-import shutil  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from common import REPO, timed  # noqa: E402 (before numpy: one thread per process)
 
 from shimmy_ros.core import plants  # noqa: E402
 from shimmy_ros.core.analysis import stability  # noqa: E402
@@ -48,17 +42,6 @@ from shimmy_ros.core.physics import parameters as gear  # noqa: E402
 TARGET_CURVE_S = 2.0
 TARGET_CHART_S = 10.0
 CURVE_POINTS = 200
-
-
-def timed(fn, repeat):
-    """(min, median, last result) of ``repeat`` calls after one warm-up call."""
-    fn()
-    times, result = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times), result
 
 
 def main(argv=None) -> int:
@@ -121,7 +104,7 @@ def main(argv=None) -> int:
 
 def _runner():
     spec = importlib.util.spec_from_file_location(
-        'run_auto', Path(__file__).resolve().parents[1] / 'scripts' / 'run_auto.py')
+        'run_auto', REPO / 'scripts' / 'run_auto.py')
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -18,24 +18,15 @@ Each timing is the min and median of --repeat runs (default 3) after a warm-up r
 compilation or cache load). Run: python bench/bench_limit_cycles.py [--repeat N]
 """
 
-import os
+import argparse
+from pathlib import Path
+import sys
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-os.environ.setdefault('NUMBA_NUM_THREADS', '1')
-
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-from pathlib import Path  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from targets import Targets  # noqa: E402, I100
+from common import timed  # noqa: E402 (before numpy: one thread per process)
+import numpy as np  # noqa: E402
+from targets import Targets  # noqa: E402
 
 from shimmy_ros.core.analysis import limit_cycles, stability  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
@@ -46,17 +37,6 @@ TARGET_CYCLE_RATIO = 25.0
 TARGET_BRANCH_RATIO = 30.0
 #: largest relative amplitude difference of branch and sweep above 1.1 v_c
 TARGET_AMPLITUDE = 1e-3
-
-
-def timed(fn, repeat):
-    """(min, median, last result) of ``repeat`` calls after one warm-up call."""
-    fn()
-    times, result = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times), result
 
 
 def main(argv=None) -> int:
