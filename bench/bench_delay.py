@@ -15,37 +15,21 @@ Each figure is the min and median of --repeat runs. Exits 1 when a target is mis
 Run: python bench/bench_delay.py [--repeat N]
 """
 
-import os
+import argparse
+from pathlib import Path
+import sys
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-from pathlib import Path  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-
+from common import timed  # noqa: E402 (before numpy: one thread per process)
 import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from targets import Targets  # noqa: E402
 
 from shimmy_ros.core.analysis import closed_loop, delay  # noqa: E402
 from shimmy_ros.core.physics import model  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
 
 GAIN, DELAY_S, SPEED = 5.0, 0.04, 25.0
-
-
-def timed(fn, repeat):
-    """(min, median) seconds of ``repeat`` calls of fn (after one warm-up call)."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times)
 
 
 def main(argv=None) -> int:
@@ -56,13 +40,7 @@ def main(argv=None) -> int:
     c = model.pack(params)
     a, a1 = delay.loop_matrices(c, SPEED, GAIN)
     g = delay.generator_matrix(a, a1, DELAY_S)
-    failures = []
-
-    def check(name, value, target):
-        ok = value <= target
-        print(f'  {"ok  " if ok else "MISS"} {name}: {value:.2f} (target <= {target:g})')
-        if not ok:
-            failures.append(name)
+    targets = Targets('bench_delay')
 
     point = timed(lambda: delay.rightmost_roots(c, SPEED, GAIN, DELAY_S, count=3,
                                                 check=False), args.repeat)
@@ -71,7 +49,7 @@ def main(argv=None) -> int:
           f'({g.shape[0]} x {g.shape[0]} collocation): {point[0] * 1e3:.2f} / '
           f'{point[1] * 1e3:.2f} ms (min / median); LAPACK eigenvalues alone '
           f'{floor[0] * 1e3:.2f} / {floor[1] * 1e3:.2f} ms; the issue asks <= 50 ms')
-    check('chart point / eigenvalues alone (median)', point[1] / floor[1], 3.0)
+    targets.check('chart point / eigenvalues alone (median)', point[1] / floor[1], '<=', 3.0)
 
     exact_cv = delay.critical_velocity(params, GAIN, DELAY_S)
     pade_loop = closed_loop.DamperLoop(GAIN, DELAY_S, 10)
@@ -82,17 +60,14 @@ def main(argv=None) -> int:
           f'{exact[1] * 1e3:.1f} ms; Pade order 10 {pade_cv.speed_m_s:.6f} m/s '
           f'({(pade_cv.speed_m_s / exact_cv.speed_m_s - 1) * 100:+.2e} %) in '
           f'{pade[0] * 1e3:.1f} / {pade[1] * 1e3:.1f} ms')
-    check('exact / Pade-10 critical velocity (median)', exact[1] / pade[1], 40.0)
+    targets.check('exact / Pade-10 critical velocity (median)', exact[1] / pade[1], '<=',
+                  40.0)
 
     margin = timed(lambda: delay.delay_margin(params, 12.0, GAIN, 0.005), args.repeat)
     m = delay.delay_margin(params, 12.0, GAIN, 0.005)
     print(f'(c) delay margin: {m.describe()}; {margin[0] * 1e3:.2f} / {margin[1] * 1e3:.2f} ms')
-    check('delay margin / chart point (median)', margin[1] / point[1], 2.0)
-    if failures:
-        print(f'bench_delay: {len(failures)} target(s) missed: {", ".join(failures)}')
-        return 1
-    print('bench_delay: all targets met')
-    return 0
+    targets.check('delay margin / chart point (median)', margin[1] / point[1], '<=', 2.0)
+    return targets.report()
 
 
 if __name__ == '__main__':

@@ -14,38 +14,23 @@ Each figure is the min and median of --repeat runs. Exits 1 when a target is mis
 Run: python bench/bench_fmu.py [--repeat N]
 """
 
-import os
+import argparse
+from pathlib import Path
+import sys
+import tempfile
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-from pathlib import Path  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-
+from common import timed  # noqa: E402 (before numpy: one thread per process)
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from targets import Targets  # noqa: E402
 
 from shimmy_ros.core.fmu import build  # noqa: E402
 from shimmy_ros.core.physics.integrate import Simulator  # noqa: E402
 from shimmy_ros.core.physics.parameters import load_parameters  # noqa: E402
 
 SPEED = 15.0
-
-
-def timed(fn, repeat):
-    """(min, median) seconds of ``repeat`` calls (after one warm-up call)."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times)
 
 
 class Slave:
@@ -72,13 +57,7 @@ def main(argv=None) -> int:
     parser.add_argument('--repeat', type=int, default=5, help='runs per figure (default 5)')
     args = parser.parse_args(argv)
     params = load_parameters()
-    failures = []
-
-    def check(name, value, target):
-        ok = value <= target
-        print(f'  {"ok  " if ok else "MISS"} {name}: {value:.2f}x (target <= {target:g}x)')
-        if not ok:
-            failures.append(name)
+    targets = Targets('bench_fmu')
 
     with tempfile.TemporaryDirectory() as tmp:
         slave = Slave(build.build_fmu(params, Path(tmp) / 'gear.fmu'))
@@ -115,16 +94,12 @@ def main(argv=None) -> int:
         print(f'(a) 10 000 steps in one call: FMU {fb[0] * 1e5:.1f} / {fb[1] * 1e5:.1f} us, '
               f'Python model {pb[0] * 1e5:.1f} / {pb[1] * 1e5:.1f} us per 1000 steps '
               '(min / median)')
-        check('FMU step / Python model step (median)', fb[1] / pb[1], 1.5)
+        targets.check('FMU step / Python model step (median)', fb[1] / pb[1], '<=', 1.5)
         fl, pl = timed(fmu_loop, args.repeat), timed(python_loop, args.repeat)
         print(f'(b) 1 kHz co-simulation through fmpy: {2000 / fl[1]:.0f} steps/s; Python model '
               f'stepped one at a time: {2000 / pl[1]:.0f} steps/s (median)')
-        check('FMU loop / Python loop (median)', fl[1] / pl[1], 2.0)
-    if failures:
-        print(f'bench_fmu: {len(failures)} target(s) missed: {", ".join(failures)}')
-        return 1
-    print('bench_fmu: all targets met')
-    return 0
+        targets.check('FMU loop / Python loop (median)', fl[1] / pl[1], '<=', 2.0)
+    return targets.report()
 
 
 if __name__ == '__main__':
