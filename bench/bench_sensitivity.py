@@ -14,37 +14,26 @@ Each figure: min and median of --repeat runs (default 2). Exits 1 when a target 
 Run: python bench/bench_sensitivity.py [--repeat N]
 """
 
+import argparse
+import logging
+import math
 import os
+from pathlib import Path
+import statistics
+import sys
+import tempfile
+import time
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-os.environ.setdefault('NUMBA_NUM_THREADS', '1')
-
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-import logging  # noqa: E402
-import math  # noqa: E402
-from pathlib import Path  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from targets import Targets  # noqa: E402, I100
+from common import tolerances  # noqa: E402 (before numpy: one thread per process)
+from targets import Targets  # noqa: E402
 
 from shimmy_ros.core.study import execution, report  # noqa: E402
 from shimmy_ros.core.study.spec import from_mapping  # noqa: E402
 
-PARAMETERS = {
-    'torsional_damping_nm_s_per_rad': {'distribution': 'lognormal', 'tolerance_rel': 0.2},
-    'aircraft_mass_kg': {'distribution': 'uniform', 'tolerance': 150.0},
-    'yaw_inertia_kg_m2': {'distribution': 'normal', 'tolerance_rel': 0.1},
-    'wheel_polar_inertia_kg_m2': {'distribution': 'normal', 'tolerance_rel': 0.1},
-    'torsional_stiffness_nm_per_rad': {'distribution': 'normal', 'tolerance_rel': 0.05},
-    'bending_stiffness_nm_per_rad': {'distribution': 'normal', 'tolerance_rel': 0.05},
-}
+#: the 6 parameters of config/study_tolerances.yaml, with its distributions
+PARAMETERS = tolerances()
 BASE_SAMPLES = 4096
 TARGET_S = 30.0
 TARGET_RATIO = 1.3

@@ -21,27 +21,21 @@ Each figure: min and median of >= 3 runs. Exits 1 when a target is missed (print
 Run: python bench/bench_study.py [--quick]
 """
 
+import argparse
+import dataclasses
+import logging
 import os
+from pathlib import Path
+import statistics
+import sys
+import tempfile
+import time
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-os.environ.setdefault('NUMBA_NUM_THREADS', '1')
-
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-import dataclasses  # noqa: E402
-import logging  # noqa: E402
-from pathlib import Path  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from targets import Targets  # noqa: E402, I100
+from common import tolerances  # noqa: E402 (before numpy: one thread per process)
+import numpy as np  # noqa: E402
+from targets import Targets  # noqa: E402
 
 from shimmy_ros.core.analysis import fast_stability, stability  # noqa: E402
 from shimmy_ros.core.physics import model  # noqa: E402
@@ -49,12 +43,9 @@ from shimmy_ros.core.physics.parameters import GearParameters, load_parameters  
 from shimmy_ros.core.study import execution, report  # noqa: E402
 from shimmy_ros.core.study.spec import from_mapping  # noqa: E402
 
-TOLERANCES = {
-    'torsional_damping_nm_s_per_rad': {'distribution': 'lognormal', 'tolerance_rel': 0.2},
-    'aircraft_mass_kg': {'distribution': 'uniform', 'tolerance': 150.0},
-    'yaw_inertia_kg_m2': {'distribution': 'normal', 'tolerance_rel': 0.1},
-    'wheel_polar_inertia_kg_m2': {'distribution': 'normal', 'tolerance_rel': 0.1},
-}
+#: 4 of the parameters of config/study_tolerances.yaml, with its distributions
+TOLERANCES = tolerances('torsional_damping_nm_s_per_rad', 'aircraft_mass_kg',
+                        'yaw_inertia_kg_m2', 'wheel_polar_inertia_kg_m2')
 CRITICAL = ['critical_velocity', 'onset_mode']
 TIME_DOMAIN = [{'time_domain': {'duration_s': 10.0, 'speed': {'constant_m_s': 15.0},
                                 'runway': {'kind': 'iso8608', 'class': 'C'}}}]

@@ -1,4 +1,4 @@
-"""Scaffolding of the computing bench scripts: one thread per process, the source tree, timing.
+"""Scaffolding of the computing bench scripts: one thread, the source tree, timing, tolerances.
 
 A bench script that computes imports this module before numpy, after putting bench/ on
 sys.path (``runpy.run_path``, as test_docs runs a script, does not)::
@@ -19,12 +19,16 @@ import sys
 import time
 from typing import Any, Callable, Tuple
 
+import yaml
+
 for _variable in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'NUMBA_NUM_THREADS'):
     os.environ.setdefault(_variable, '1')
 
 #: The repository the bench scripts stand in.
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+#: The shipped Monte Carlo study of the gear's tolerances: the study benches' distributions.
+STUDY_TOLERANCES = REPO / 'config' / 'study_tolerances.yaml'
 
 
 def timed(fn: Callable[[], Any], repeat: int) -> Tuple[float, float, Any]:
@@ -37,3 +41,8 @@ def timed(fn: Callable[[], Any], repeat: int) -> Tuple[float, float, Any]:
         times.append(time.perf_counter() - t0)
     return min(times), statistics.median(times), result
 
+
+def tolerances(*names: str) -> dict:
+    """The distributions of ``names`` (none: all, in its order) in config/study_tolerances.yaml."""
+    table = yaml.safe_load(STUDY_TOLERANCES.read_text())['monte_carlo']['parameters']
+    return {name: table[name] for name in names} if names else table
