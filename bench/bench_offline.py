@@ -26,30 +26,24 @@ Run: python bench/bench_offline.py [--minutes 1 5 10] [--repeat 3] [--memory-min
 [--keep DIR]
 """
 
-import os
+import argparse
+from pathlib import Path
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-os.environ.setdefault('NUMBA_NUM_THREADS', '1')
-
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-from pathlib import Path  # noqa: E402
-import shutil  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import REPO  # noqa: E402 (before numpy: one thread per process)
+from targets import Targets  # noqa: E402
 
 from shimmy_ros.core.analysis import run_report  # noqa: E402
 from shimmy_ros.core.formats.mcap_io import read_run, RunScan  # noqa: E402
 from shimmy_ros.core.run.replay import resimulate  # noqa: E402
 from shimmy_ros.tools import simulate_cli  # noqa: E402
-from targets import Targets  # noqa: E402, I100, I201
 
 SIMULATE_TARGET_X = 200.0
 #: the streamed report against a bare scan of the same file

@@ -18,27 +18,20 @@ Prints the figures; exits 1 when a target is missed. (a) takes a few minutes on 
 Run: python bench/bench_rare_event.py [--plain N]
 """
 
+import argparse
+import logging
+import math
 import os
+from pathlib import Path
+import sys
+import tempfile
+import time
 
-os.environ.setdefault('OMP_NUM_THREADS', '1')
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-os.environ.setdefault('NUMBA_NUM_THREADS', '1')
-
-import argparse  # noqa: E402, I100 (os first: thread settings precede numpy)
-import logging  # noqa: E402
-import math  # noqa: E402
-from pathlib import Path  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-
-import yaml  # noqa: E402
-
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from targets import Targets  # noqa: E402, I100
+from common import REPO, STUDY_TOLERANCES  # noqa: E402 (before numpy: one thread per process)
+from targets import Targets  # noqa: E402
+import yaml  # noqa: E402
 
 from shimmy_ros.core.study import execution, rare_event, results  # noqa: E402
 from shimmy_ros.core.study.spec import from_mapping  # noqa: E402
@@ -48,7 +41,7 @@ SPEED_1E5 = 3.7
 
 
 def spec(samples, speed, rare_samples):
-    data = yaml.safe_load((REPO / 'config' / 'study_tolerances.yaml').read_text())
+    data = yaml.safe_load(STUDY_TOLERANCES.read_text())
     data['monte_carlo']['samples'] = samples
     data['quantities'] = ['critical_velocity']
     data['reference_speed_m_s'] = speed
