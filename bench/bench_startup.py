@@ -26,7 +26,6 @@ Run: python bench/bench_startup.py [--runs 3] [--truly-cold]
 import argparse
 import os
 from pathlib import Path
-import signal
 import statistics
 import subprocess
 import sys
@@ -35,12 +34,14 @@ import time
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / 'bench'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from processes import stop  # noqa: E402, I100
 
 import shimmy_ros.core as core  # noqa: E402
 from shimmy_ros.core.formats import messages as msgs  # noqa: E402
@@ -93,12 +94,7 @@ def first_state_s(kind: str, cache_dir: Path) -> float:
         while not got and time.monotonic() - t0 < TIMEOUT_S and proc.poll() is None:
             executor.spin_once(timeout_sec=0.005)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop(proc)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)

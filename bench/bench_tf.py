@@ -14,7 +14,6 @@ one core of each run, their medians and the ratio tf on / tf off. Target: the ra
 import argparse
 import os
 from pathlib import Path
-import signal
 import statistics
 import subprocess
 import sys
@@ -28,6 +27,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / 'bench'))
+from processes import stop  # noqa: E402, I100
 from targets import Targets  # noqa: E402
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
@@ -76,11 +76,7 @@ def run_node(tf: bool, duration: float, workdir: Path, context) -> float:
         spin(duration)
         cpu1, wall1 = cpu_seconds(proc.pid), time.perf_counter()
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc)
         executor.shutdown()
         node.destroy_node()
         log.close()
