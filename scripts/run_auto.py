@@ -54,6 +54,8 @@ AUTO_MODEL_DIR = REPO / 'auto' / 'dsj2023'
 EQUATIONS = AUTO_MODEL_DIR / 'dsj2023.f90'
 OUTPUT = AUTO_MODEL_DIR / 'auto_output.json'
 GEAR_FILE = REPO / 'config' / 'light_aircraft_nose_gear.yaml'
+#: how the oracle's orbit amplitudes are measured
+AMPLITUDE = 'half peak-to-peak psi over the collocation mesh (GETP MAX/MIN)'
 DEFAULT_AUTO_DIR = Path('/usr/lib/auto-07p')
 
 #: The gear's values in PAR(15), PAR(16), ... (keys of the gear YAML file); the gyroscopic
@@ -233,6 +235,27 @@ def _amplitude(row) -> float:
     return 0.5 * (row['PAR(5)'] - row['PAR(6)'])
 
 
+def _orbit(row) -> dict:
+    """A periodic orbit of AUTO's branch (a row of fort.7) in the oracle's names and units."""
+    return {'speed_m_s': row['PAR(1)'], 'psi_amplitude_rad': _amplitude(row),
+            'psi_max_rad': row['PAR(5)'], 'psi_min_rad': row['PAR(6)'],
+            'period_s': row['PERIOD'], 'frequency_hz': 1.0 / row['PERIOD'],
+            'stable': row['stable']}
+
+
+def _provenance(equations: Path) -> dict:
+    """What produced an oracle's results: this script, AUTO, gfortran, the date, the equations."""
+    return {
+        'generator': 'scripts/run_auto.py',
+        'auto_version': auto_version(),
+        'gfortran': _command_output(['gfortran', '--version']).splitlines()[0]
+        if shutil.which('gfortran') else None,
+        'date_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
+        'equations': str(equations.relative_to(REPO)),
+        'equations_sha256': hashlib.sha256(equations.read_bytes()).hexdigest(),
+    }
+
+
 def run_case(name: str, exe: Path, work: Path, gear_file: Path = GEAR_FILE) -> dict:
     """AUTO's results of one case (JSON-ready), with the constants it ran with."""
     eq, po = case_constants(name, gear_file)
@@ -255,17 +278,11 @@ def run_case(name: str, exe: Path, work: Path, gear_file: Path = GEAR_FILE) -> d
     out['hopf'] = {'speed_m_s': hopfs[0]['PAR(1)'], 'period_s': first['PERIOD'],
                    'frequency_hz': 1.0 / first['PERIOD']}
 
-    def point(r):
-        return {'speed_m_s': r['PAR(1)'], 'psi_amplitude_rad': _amplitude(r),
-                'psi_max_rad': r['PAR(5)'], 'psi_min_rad': r['PAR(6)'],
-                'period_s': r['PERIOD'], 'frequency_hz': 1.0 / r['PERIOD'],
-                'stable': r['stable']}
-
-    out['folds'] = [point(r) for r in rows if r['type'] == 'LP']
-    out['torus'] = [point(r) for r in rows if r['type'] == 'TR']
-    out['period_doubling'] = [point(r) for r in rows if r['type'] == 'PD']
+    out['folds'] = [_orbit(r) for r in rows if r['type'] == 'LP']
+    out['torus'] = [_orbit(r) for r in rows if r['type'] == 'TR']
+    out['period_doubling'] = [_orbit(r) for r in rows if r['type'] == 'PD']
     listed = CASES[name]['speeds_m_s']        # not the stop at the end of the branch
-    out['cycles'] = [point(r) for r in rows if r['type'] == 'UZ'
+    out['cycles'] = [_orbit(r) for r in rows if r['type'] == 'UZ'
                      and min(abs(r['PAR(1)'] - v) for v in listed) < 1e-6]
     out['branch_points'] = len(rows)
     out['end_speed_m_s'] = rows[-1]['PAR(1)']
@@ -286,19 +303,12 @@ def run_all(cases=None, gear_file: Path = GEAR_FILE) -> dict:
     gear_text = gear_file.read_bytes()
     return {
         'provenance': {
-            'generator': 'scripts/run_auto.py',
-            'auto_version': auto_version(),
-            'gfortran': _command_output(['gfortran', '--version']).splitlines()[0]
-            if shutil.which('gfortran') else None,
-            'date_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(
-                timespec='seconds'),
-            'equations': str(EQUATIONS.relative_to(REPO)),
-            'equations_sha256': hashlib.sha256(EQUATIONS.read_bytes()).hexdigest(),
+            **_provenance(EQUATIONS),
             'gear_file': str(gear_file.relative_to(REPO)) if gear_file.is_relative_to(REPO)
             else str(gear_file),
             'gear_sha256': hashlib.sha256(gear_text).hexdigest(),
             'compile_time_s': t_link,
-            'amplitude': 'half peak-to-peak psi over the collocation mesh (GETP MAX/MIN)',
+            'amplitude': AMPLITUDE,
         },
         'cases': results,
     }
@@ -495,20 +505,14 @@ def run_plant(plant: str, exe: Path, work: Path, values: dict = None) -> dict:
     out['hopf'] = {'speed_m_s': start['PAR(1)'], 'period_s': first['PERIOD'],
                    'frequency_hz': 1.0 / first['PERIOD']}
 
-    def point(r):
-        return {'speed_m_s': r['PAR(1)'], 'psi_amplitude_rad': _amplitude(r),
-                'psi_max_rad': r['PAR(5)'], 'psi_min_rad': r['PAR(6)'],
-                'period_s': r['PERIOD'], 'frequency_hz': 1.0 / r['PERIOD'],
-                'stable': r['stable']}
-
     # a branch that reaches another Hopf point turns back there along the same orbits (an
     # LP of zero amplitude): each orbit is kept once, the zero-amplitude LP is not a fold
     top = max(_amplitude(r) for r in prow)
-    out['folds'] = _once([point(r) for r in prow if r['type'] == 'LP'
+    out['folds'] = _once([_orbit(r) for r in prow if r['type'] == 'LP'
                           and _amplitude(r) > 1e-4 * top])
-    out['torus'] = _once([point(r) for r in prow if r['type'] == 'TR'])
-    out['period_doubling'] = _once([point(r) for r in prow if r['type'] == 'PD'])
-    out['cycles'] = _once([point(r) for r in prow if r['type'] == 'UZ'
+    out['torus'] = _once([_orbit(r) for r in prow if r['type'] == 'TR'])
+    out['period_doubling'] = _once([_orbit(r) for r in prow if r['type'] == 'PD'])
+    out['cycles'] = _once([_orbit(r) for r in prow if r['type'] == 'UZ'
                            and min(abs(r['PAR(1)'] - v) for v in spec['speeds_m_s']) < 1e-6])
     out['branch_points'] = len(prow)
     out['end_speed_m_s'] = prow[-1]['PAR(1)']
@@ -573,17 +577,10 @@ def run_plant_all(plant: str) -> dict:
         result = run_plant(plant, exe, work, values)
     return {
         'provenance': {
-            'generator': 'scripts/run_auto.py',
-            'auto_version': auto_version(),
-            'gfortran': _command_output(['gfortran', '--version']).splitlines()[0]
-            if shutil.which('gfortran') else None,
-            'date_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(
-                timespec='seconds'),
-            'equations': str(equations.relative_to(REPO)),
-            'equations_sha256': hashlib.sha256(equations.read_bytes()).hexdigest(),
+            **_provenance(equations),
             'values': values,
             'values_sha256': values_sha256(values),
-            'amplitude': 'half peak-to-peak psi over the collocation mesh (GETP MAX/MIN)',
+            'amplitude': AMPLITUDE,
         },
         'result': result,
     }
