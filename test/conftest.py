@@ -3,6 +3,7 @@
 Set before any test imports rclpy, and inherited by every process a test starts.
 """
 
+import importlib.util
 import os
 from pathlib import Path
 import sys
@@ -18,6 +19,16 @@ if _prefix not in _ament:
     os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(_ament + [_prefix])
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def load_script(relative: str):
+    """A script of the repository (``scripts/run_auto.py``) imported as the module of its stem."""
+    path = REPO / relative
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
 
 #: Fixtures for tests with real nodes (``run``) live in rosutil.
 pytest_plugins = ['rosutil']

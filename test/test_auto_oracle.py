@@ -13,7 +13,6 @@ speeds 1 %, folds and torus points 0.5 %.
 """
 
 import hashlib
-import importlib.util
 import io
 import json
 import os
@@ -21,7 +20,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import load_script
 from shimmy_ros.core.analysis import limit_cycles as lc
 from shimmy_ros.core.physics.parameters import load_parameters
 from shimmy_ros.tools import stability_cli
@@ -30,15 +29,7 @@ HOPF_TOL = 1e-3
 AMPLITUDE_TOL = 1e-2
 SPECIAL_POINT_TOL = 5e-3
 
-
-def _load_runner():
-    spec = importlib.util.spec_from_file_location('run_auto', REPO / 'scripts' / 'run_auto.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-RUNNER = _load_runner()
+RUNNER = load_script('scripts/run_auto.py')
 
 
 @pytest.fixture(scope='module')

@@ -15,7 +15,6 @@ Ours: Hopf points and curves from ``continuation.hopf``, codim-2 points from
 """
 
 import hashlib
-import importlib.util
 import json
 import math
 import os
@@ -23,7 +22,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import load_script
 from shimmy_ros.core.analysis.continuation import chart, codim2, cycles, hopf
 from shimmy_ros.core.plants import get
 
@@ -32,15 +31,7 @@ AMPLITUDE_TOL = 1e-2
 CODIM2_TOL = 1e-2
 SPECIAL_POINT_TOL = 5e-3
 
-
-def _load_runner():
-    spec = importlib.util.spec_from_file_location('run_auto', REPO / 'scripts' / 'run_auto.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-RUNNER = _load_runner()
+RUNNER = load_script('scripts/run_auto.py')
 PLANTS = sorted(RUNNER.PLANTS)
 #: our cycle continuation's step for a plant (continue_branch's ds_max, max_points): on
 #: thota2009_hopfdata (its 790 Hz lateral mode) the default step crawls, 300 points in 29 s

@@ -4,7 +4,6 @@ The ranges are the paper module's (``paper.*_TREND_*``, issue 12): MTOW x0.7-x1.
 x0.25-x1.5, l_g 0.4-1.0 m. Each curve is checked here at more points than the CLI prints.
 """
 
-import importlib.util
 import math
 import subprocess
 import sys
@@ -12,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import load_script, REPO
 from shimmy_ros.core.analysis import paper, stability
 from shimmy_ros.core.physics.parameters import (
     DEFAULT_GEAR_FILE_NAME, field_names, load_parameters, PACKAGE_CONFIG_DIR)
@@ -27,11 +26,7 @@ def gear():
 
 @pytest.fixture(scope='module')
 def identification():
-    spec = importlib.util.spec_from_file_location(
-        'identify_parameters', REPO / 'scripts' / 'identify_parameters.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script('scripts/identify_parameters.py')
 
 
 def test_critical_velocity_falls_monotonically_with_mass_x07_to_x15(gear):
