@@ -3,6 +3,7 @@
 Set before any test imports rclpy, and inherited by every process a test starts.
 """
 
+import ast
 import importlib.util
 import os
 from pathlib import Path
@@ -19,6 +20,18 @@ if _prefix not in _ament:
     os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(_ament + [_prefix])
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def console_scripts() -> dict:
+    """setup.py's console scripts: name -> ``module:function``."""
+    tree = ast.parse((REPO / 'setup.py').read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values):
+                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
+                    entries = [ast.literal_eval(e) for e in value.elts]
+                    return dict(tuple(p.strip() for p in e.split('=')) for e in entries)
+    raise AssertionError('no console_scripts in setup.py')
 
 
 def load_script(relative: str):

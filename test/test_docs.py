@@ -19,7 +19,6 @@
 """
 
 import argparse
-import ast
 import importlib
 import os
 from pathlib import Path
@@ -34,7 +33,7 @@ import sys
 import pytest
 import yaml
 
-from conftest import REPO
+from conftest import console_scripts, REPO
 from rosutil import wait_for_output
 from shimmy_ros import entry
 from shimmy_ros.core.control.damper import DAMPER_PARAMS
@@ -216,18 +215,7 @@ def test_no_page_points_outside_the_package():
 
 # -- the commands -------------------------------------------------------------------------------
 
-def _console_scripts() -> dict:
-    tree = ast.parse((REPO / 'setup.py').read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    entries = [ast.literal_eval(e) for e in value.elts]
-                    return dict(tuple(p.strip() for p in e.split('=')) for e in entries)
-    raise AssertionError('no console_scripts in setup.py')
-
-
-SCRIPTS = _console_scripts()
+SCRIPTS = console_scripts()
 NODE_TABLES = {
     'gear_sim': {p.name for p in NODE_PARAMS} | {f'gear.{n}' for n in field_names()}
     | {'use_sim_time'},

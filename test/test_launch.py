@@ -8,7 +8,7 @@ type), and every topic the damper is told to use one that gear_sim publishes or 
 
 import ast
 
-from conftest import REPO
+from conftest import console_scripts, REPO
 from shimmy_ros.core.control.damper import DAMPER_PARAMS
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.physics.parameters import field_names
@@ -23,17 +23,6 @@ def _call_name(node: ast.Call) -> str:
 
 def _keywords(call: ast.Call) -> dict:
     return {k.arg: k.value for k in call.keywords}
-
-
-def _console_scripts() -> dict:
-    tree = ast.parse((REPO / 'setup.py').read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    entries = [ast.literal_eval(e) for e in value.elts]
-                    return dict(tuple(p.strip() for p in e.split('=')) for e in entries)
-    raise AssertionError('no console_scripts in setup.py')
 
 
 def _launch_file():
@@ -62,7 +51,7 @@ def _typed(text: str, default):
 
 def test_every_node_parameter_and_topic_of_the_launch_file_exists():
     arguments, nodes = _launch_file()
-    scripts = _console_scripts()
+    scripts = console_scripts()
     tables = {'gear_sim': {p.name: p for p in NODE_PARAMS},
               'shimmy_damper': {p.name: p for p in DAMPER_PARAMS}}
     gear_names = {f'gear.{name}' for name in field_names()}
