@@ -1,8 +1,12 @@
-"""Run files for tests: a node-like recording made offline, rewriting, record offsets."""
+"""Run files for tests: a node-like recording made offline, rewriting, record offsets, rosbag2."""
 
 from pathlib import Path
 import struct
 from typing import Callable, List, Optional
+
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+import yaml
 
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.core.formats.cdr import MessageLibrary
@@ -112,3 +116,40 @@ def record_offsets(path: Path) -> List[int]:
         pos += 9 + length
     out.append(pos)
     return out
+
+
+def check_rosbag2_record(path: Path) -> list:
+    """Assert that a run file's last rosbag2 metadata record is its MCAP summary; its records.
+
+    What ``ros2 bag info`` reads: version 9, storage mcap, a distro; the message count, start,
+    duration, file and per-topic counts of the summary; per topic its type hash (RIHS01), CDR
+    and an offered QoS. rosbags' strict reader finds the same topics and every message.
+    Returns every rosbag2 record of the file, in order.
+    """
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
+    assert records, f'{path.name} has no rosbag2 metadata record'
+    bag = yaml.safe_load(records[-1].metadata['serialized_metadata'])
+    stats = summary.statistics
+    assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['ros_distro']
+    assert bag['message_count'] == stats.message_count > 0
+    assert bag['starting_time']['nanoseconds_since_epoch'] == stats.message_start_time
+    assert bag['duration']['nanoseconds'] == stats.message_end_time - stats.message_start_time
+    assert bag['relative_file_paths'] == [path.name] and bag['files'][0]['path'] == path.name
+    by_topic = {c.topic: stats.channel_message_counts.get(c.id, 0)
+                for c in summary.channels.values()}
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in bag['topics_with_message_count']} == by_topic
+    for topic in bag['topics_with_message_count']:
+        meta = topic['topic_metadata']
+        assert meta['serialization_format'] == 'cdr'
+        assert meta['type_description_hash'].startswith('RIHS01_')
+        qos = meta['offered_qos_profiles'][0]
+        assert qos['reliability'] in ('reliable', 'best_effort')
+        assert qos['durability'] in ('volatile', 'transient_local')
+    with AnyReader([path]) as reader:                 # an independent, strict reader
+        assert {c.topic for c in reader.connections} == set(by_topic)
+        assert sum(1 for _ in reader.messages()) == stats.message_count
+    return records

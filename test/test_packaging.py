@@ -5,14 +5,12 @@ files carry rosbag2's metadata record as node recordings do.
 """
 
 import ast
-from pathlib import Path
 import xml.etree.ElementTree as ElementTree
 
-from mcap.reader import make_reader
-from rosbags.highlevel import AnyReader
 import yaml
 
 from conftest import REPO
+from runfiles import check_rosbag2_record
 from shimmy_ros.core.formats import messages as msgs
 from shimmy_ros.tools import resimulate_cli, simulate_cli
 
@@ -83,38 +81,11 @@ def test_package_xml_declares_exactly_what_is_imported_at_run_time():
     assert set(keys) <= used | {'python3-zstandard'}, 'rosdep.yaml defines keys nothing uses'
 
 
-def _rosbag2_record(path: Path):
-    """The last rosbag2 record of a file with its summary, and every message via rosbags."""
-    with open(path, 'rb') as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
-    assert records, f'{path.name} has no rosbag2 metadata record'
-    bag = yaml.safe_load(records[-1].metadata['serialized_metadata'])
-    stats = summary.statistics
-    assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['ros_distro']
-    assert bag['message_count'] == stats.message_count > 0
-    assert bag['starting_time']['nanoseconds_since_epoch'] == stats.message_start_time
-    assert bag['duration']['nanoseconds'] == stats.message_end_time - stats.message_start_time
-    assert bag['relative_file_paths'] == [path.name] and bag['files'][0]['path'] == path.name
-    by_topic = {c.topic: stats.channel_message_counts.get(c.id, 0)
-                for c in summary.channels.values()}
-    assert {t['topic_metadata']['name']: t['message_count']
-            for t in bag['topics_with_message_count']} == by_topic
-    for topic in bag['topics_with_message_count']:
-        meta = topic['topic_metadata']
-        assert meta['type_description_hash'].startswith('RIHS01_')
-        assert meta['offered_qos_profiles'][0]['durability'] in ('volatile', 'transient_local')
-    with AnyReader([path]) as reader:                 # an independent, strict reader
-        assert {c.topic for c in reader.connections} == set(by_topic)
-        assert sum(1 for _ in reader.messages()) == stats.message_count
-
-
-def test_offline_run_files_carry_the_rosbag2_record(tmp_path):
+def test_offline_run_files_carry_thecheck_rosbag2_record(tmp_path):
     simulated = tmp_path / 'sim.mcap'
     assert simulate_cli.main(['--speed', '12', '--duration', '1', '--disturbance', '1e-3',
                               '-o', str(simulated), '--quiet']) == 0
-    _rosbag2_record(simulated)
+    check_rosbag2_record(simulated)
     again = tmp_path / 'resim.mcap'
     assert resimulate_cli.main([str(simulated), '-o', str(again), '--quiet']) == 0
-    _rosbag2_record(again)
+    check_rosbag2_record(again)

@@ -15,7 +15,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from conftest import REPO
 from rosutil import node_env, Probe, set_parameter, values
-from runfiles import MALFORMED_VELOCITY
+from runfiles import check_rosbag2_record, MALFORMED_VELOCITY
 from shimmy_ros.core.errors import RecordingError
 from shimmy_ros.core.formats import mcap_io
 from shimmy_ros.core.formats import messages as msgs
@@ -294,7 +294,6 @@ def test_republishing_delivers_the_recording_with_its_latched_profile(tmp_path):
 def test_lockstep_recording_follows_the_clock_and_carries_rosbag2_metadata(run, tmp_path):
     """Log times follow /clock from the first message; /clock is recorded; rosbag2's record."""
     import time
-    import yaml
     node, probe = run('use_sim_time:=true', RATE)
     states = probe.subscribe('gear_states', msgs.Qos('reliable', 'volatile', 1000))
     assert probe.call(Trigger, 'disturb', Trigger.Request()).success    # before any /clock
@@ -322,29 +321,7 @@ def test_lockstep_recording_follows_the_clock_and_carries_rosbag2_metadata(run, 
     assert json.loads(events[0][1]['data'])['event'] == 'disturb' and events[0][0] == first
     assert rec.run_metadata['epoch_ns'] == first
 
-    with open(path, 'rb') as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
-    assert len(records) == 2                         # at the start, and complete at the end
-    bag = yaml.safe_load(records[-1].metadata['serialized_metadata'])
-    stats = summary.statistics
-    assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['ros_distro']
-    assert bag['message_count'] == stats.message_count
-    assert bag['starting_time']['nanoseconds_since_epoch'] == stats.message_start_time
-    assert bag['duration']['nanoseconds'] == stats.message_end_time - stats.message_start_time
-    assert bag['relative_file_paths'] == [path.name] and bag['files'][0]['path'] == path.name
-    by_topic = {c.topic: stats.channel_message_counts.get(c.id, 0)
-                for c in summary.channels.values()}
-    assert {t['topic_metadata']['name']: t['message_count']
-            for t in bag['topics_with_message_count']} == by_topic
-    for topic in bag['topics_with_message_count']:
-        meta = topic['topic_metadata']
-        assert meta['serialization_format'] == 'cdr'
-        assert meta['type_description_hash'].startswith('RIHS01_')
-        assert meta['offered_qos_profiles'][0]['reliability'] in ('reliable', 'best_effort')
-    with AnyReader([path]) as reader:                 # a strict reader takes every message
-        assert sum(1 for _ in reader.messages()) == stats.message_count
+    assert len(check_rosbag2_record(path)) == 2     # at the start, and complete at the end
 
 
 def test_a_csv_runway_travels_in_the_recording(run, tmp_path):
