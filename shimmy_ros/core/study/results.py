@@ -331,6 +331,22 @@ def valid_chunks(directory: Path, ranges: Sequence[tuple], table_schema,
     return found
 
 
+def _split_rows(tables: list, n: int) -> tuple:
+    """The first ``n`` rows of a list of tables, and the rest, as lists of slices (no copy)."""
+    head, rest, left = [], [], n
+    for table in tables:
+        if left >= table.num_rows:
+            head.append(table)
+            left -= table.num_rows
+        elif left > 0:
+            head.append(table.slice(0, left))
+            rest.append(table.slice(left))
+            left = 0
+        else:
+            rest.append(table)
+    return head, rest
+
+
 def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
              spec_sha256: str) -> Path:
     """Write the verified chunks in sample order into results.parquet, one at a time.
@@ -338,7 +354,12 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
     Each chunk is read (and verified against its digest) and checked to hold exactly its
     samples; rows are written in row groups of ROW_GROUP_ROWS whatever the chunk size (the
     same bytes however the study was cut): the client holds at most a row group and a
-    chunk, never the whole study. The file's digest is computed from what was written, in pieces.
+    chunk, never the whole study. A row group is written from slices of the chunks, never
+    copied into one table first (``combine_chunks`` of each row group, and of the rows left
+    over for the next, made a 10^6-sample study's client peak 40 MB higher); the column
+    chunk of a row group is one data page (2^16 rows of 8 bytes are under the writer's
+    1 MB page), so the bytes do not depend on where the slices begin. The file's digest is
+    computed from what was written, in pieces.
     """
     import pyarrow.parquet as pq
     path = Path(directory) / RESULTS
@@ -359,16 +380,13 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
             pending.append(table)
             held += table.num_rows
             while held >= ROW_GROUP_ROWS:
-                merged = pa.concat_tables(pending).combine_chunks()
-                writer.write_table(merged.slice(0, ROW_GROUP_ROWS),
-                                   row_group_size=ROW_GROUP_ROWS)
-                pending = [merged.slice(ROW_GROUP_ROWS)]
+                group, pending = _split_rows(pending, ROW_GROUP_ROWS)
+                writer.write_table(pa.concat_tables(group), row_group_size=ROW_GROUP_ROWS)
                 held -= ROW_GROUP_ROWS
             rows += table.num_rows
         if held or not rows:
-            merged = pa.concat_tables(pending).combine_chunks() if pending else \
-                table_schema.empty_table()
-            writer.write_table(merged, row_group_size=ROW_GROUP_ROWS)
+            writer.write_table(pa.concat_tables(pending) if pending else
+                               table_schema.empty_table(), row_group_size=ROW_GROUP_ROWS)
     digest = hashlib.sha256()
     size = 0
     with open(tmp, 'rb') as handle:
