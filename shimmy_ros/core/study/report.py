@@ -36,9 +36,9 @@ def code_paths() -> Dict[str, Any]:
             'numpy_simd': simd, 'numba_cpu': numba.config.CPU_NAME or host}
 
 
-def _columns(spec: StudySpec, figures: bool) -> Optional[list]:
-    """The result columns the summary (and figures) read: not all of a large study."""
-    if figures and spec.kind == GRID:
+def _columns(spec: StudySpec) -> Optional[list]:
+    """The result columns the figures read: not all of a large study."""
+    if spec.kind == GRID:
         return None                                  # the maps read the varied values too
     names = {c.name for c in spec.columns()}
     wanted = ['critical_velocity_m_s', 'onset_status']
@@ -54,7 +54,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     ``started`` is the ``time.perf_counter()`` at the start of the whole study.
     """
     directory = Path(report.directory)
-    table = results.read_results(directory, _columns(spec, figures))
+    names = {c.name for c in spec.columns()}
     summary: Dict[str, Any] = {
         'format': 'shimmy_ros.study.summary/1',
         'name': spec.name, 'kind': spec.kind, 'package_version': __version__,
@@ -70,12 +70,15 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
                      'address': report.address, 'chunks_per_worker': report.workers},
         'critical_velocity_fallbacks': report.fallbacks,
     }
-    stats = results.critical_statistics(table)
-    if stats is not None:
-        summary['critical_velocity'] = stats
+    # (the summary reads the columns it needs one at a time, a row group at a time: a
+    # 10^6-sample study's client holds 8 MB of critical velocities, not a table of them)
+    v = None
+    if 'critical_velocity_m_s' in names:
+        v = results.read_column(directory, 'critical_velocity_m_s')
+        summary['critical_velocity'] = results.critical_statistics(
+            v, results.count_values(directory, 'onset_status'))
         if spec.reference_speed_m_s is not None and spec.design is None:
             # (a sensitivity design's rows are not independent draws: no binomial interval)
-            v = results.values(table, 'critical_velocity_m_s')
             summary['shimmy_below_reference_speed'] = results.shimmy_probability(
                 v, spec.reference_speed_m_s)
     elastic = None
@@ -83,14 +86,13 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     indices = None
     if spec.design is not None:
         from shimmy_ros.core.study import global_sensitivity
-        y = results.values(table, spec.design.output)
+        y = results.read_column(directory, spec.design.output)
         indices = global_sensitivity.analyze(spec.design, y)
         summary['global_sensitivity'] = indices
     if spec.rare_event is not None:
         from shimmy_ros.core.study import rare_event
         summary['rare_event'] = rare_event.gear_estimate(spec)
-        if 'critical_velocity_m_s' in table.column_names:
-            v = results.values(table, 'critical_velocity_m_s')
+        if v is not None:
             summary['rare_event']['plain_monte_carlo'] = results.shimmy_probability(
                 v, spec.rare_event.speed_m_s)
     if spec.elasticities:
@@ -103,6 +105,7 @@ def finish(spec: StudySpec, report: execution.RunReport, started: float,
     written = []
     if figures:
         from shimmy_ros.core.study import figures as study_figures
+        table = results.read_results(directory, _columns(spec))
         written = study_figures.write_figures(spec, table, elastic, directory, indices)
     summary['figures'] = [str(p) for p in written]
     timings = execution.timing_summary(report)

@@ -401,14 +401,51 @@ def assemble(directory: Path, ranges: Sequence[tuple], table_schema,
     return path
 
 
+def _results_path(directory_or_file: Path) -> str:
+    path = Path(directory_or_file)
+    return str(path / RESULTS if path.is_dir() else path)
+
+
+def read_column(directory_or_file: Path, name: str) -> np.ndarray:
+    """A number column of a results file as numpy (:func:`values`), a row group at a time.
+
+    Holds the column and one row group of it: what a summary of 10^6 samples needs, without
+    the Arrow table of the whole column beside it.
+    """
+    import pyarrow.parquet as pq
+    with pq.ParquetFile(_results_path(directory_or_file)) as handle:
+        kind = handle.schema_arrow.field(name).type
+        out = np.empty(handle.metadata.num_rows,
+                       dtype=np.int64 if _pa().types.is_integer(kind) else np.float64)
+        at = 0
+        for i in range(handle.num_row_groups):
+            part = values(handle.read_row_group(i, columns=[name], use_threads=False), name)
+            out[at:at + part.size] = part
+            at += part.size
+    return out
+
+
+def count_values(directory_or_file: Path, name: str) -> Dict[str, int]:
+    """How often each value of a text column occurs in a results file, a row group at a time."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+    counts: Dict[str, int] = {}
+    with pq.ParquetFile(_results_path(directory_or_file), read_dictionary=[name]) as handle:
+        for i in range(handle.num_row_groups):
+            group = handle.read_row_group(i, columns=[name], use_threads=False)
+            # (value_counts: comparing with a Python string would import pandas, above)
+            for row in pc.value_counts(group.column(name)).to_pylist():
+                if row['values'] is not None:
+                    counts[row['values']] = counts.get(row['values'], 0) + row['counts']
+    return counts
+
+
 def read_results(directory_or_file: Path, columns: Optional[Sequence[str]] = None):
     """The results table of a study directory (or a results file); ``columns``: only these.
 
     Text columns (statuses, modes) come as dictionary arrays.
     """
-    path = Path(directory_or_file)
-    return read_parquet(str(path / RESULTS if path.is_dir() else path), columns,
-                        dictionary=True)
+    return read_parquet(_results_path(directory_or_file), columns, dictionary=True)
 
 
 def clopper_pearson(count: int, total: int, confidence: float = CONFIDENCE) -> List[float]:
@@ -436,7 +473,7 @@ def shimmy_probability(critical_m_s: np.ndarray, speed_m_s: float) -> Dict[str, 
     shimmy below any speed in it); a sample unstable from the start counts as shimmying.
     """
     v = np.asarray(critical_m_s, dtype=float)
-    count = int(np.sum(np.nan_to_num(v, nan=math.inf) < speed_m_s))
+    count = int(np.count_nonzero(v < speed_m_s))            # (NaN < speed is False)
     total = int(v.size)
     return {'speed_m_s': speed_m_s, 'speed_km_h': speed_m_s * 3.6, 'samples': total,
             'shimmy_samples': count, 'probability': count / total if total else math.nan,
@@ -444,19 +481,13 @@ def shimmy_probability(critical_m_s: np.ndarray, speed_m_s: float) -> Dict[str, 
             'confidence': CONFIDENCE, 'interval_method': 'Clopper-Pearson (exact binomial)'}
 
 
-def critical_statistics(table) -> Optional[Dict[str, Any]]:
-    """Statistics of the critical-velocity column of a results table (None without it)."""
-    if 'critical_velocity_m_s' not in table.column_names:
-        return None
-    import pyarrow.compute as pc
-    v = values(table, 'critical_velocity_m_s')
-    # (counted by value_counts: comparing with a Python string would import pandas, above)
-    counts = {row['values']: row['counts']
-              for row in pc.value_counts(table.column('onset_status')).to_pylist()}
+def critical_statistics(v: np.ndarray, status_counts: Dict[str, int]) -> Dict[str, Any]:
+    """Statistics of the critical velocities ``v`` (NaN: none) with the onset statuses' counts."""
     found = v[~np.isnan(v)]
-    out = {'samples': int(v.size), 'none_in_range': int(counts.get('none', 0)),
-           'unstable_from_start': int(counts.get('unstable_from_start', 0))}
+    out = {'samples': int(v.size), 'none_in_range': int(status_counts.get('none', 0)),
+           'unstable_from_start': int(status_counts.get('unstable_from_start', 0))}
     if found.size:
-        out.update({'min_m_s': float(found.min()), 'median_m_s': float(np.median(found)),
-                    'max_m_s': float(found.max()), 'mean_m_s': float(found.mean())})
+        low, high, mean = float(found.min()), float(found.max()), float(found.mean())
+        median = float(np.median(found, overwrite_input=True))     # (found is a copy)
+        out.update({'min_m_s': low, 'median_m_s': median, 'max_m_s': high, 'mean_m_s': mean})
     return out
