@@ -326,3 +326,24 @@ def test_values_reads_number_columns_as_numpy_does_with_nulls_as_nan():
     with pytest.raises(TypeError, match='not float64 or int64'):
         results.values(pa.table({'s': ['a']}), 's')
     assert results.values(table.slice(0, 0), 'v').shape == (0,)
+
+
+def test_a_chunk_file_that_is_not_the_studys_is_refused_naming_its_worker(mc_spec, tmp_path):
+    """The client writes the Parquet bytes a worker sends only if rows and schema are its own."""
+    import pyarrow as pa
+    from shimmy_ros.core.study import execution
+    from shimmy_ros.core.study.spec import load_spec
+    spec = load_spec(mc_spec)
+    payload = {'spec': spec.normalized, 'sha256': spec.sha256()}
+    good = execution.compute_chunk_file(payload, 0, 3)
+    schema = results.schema(spec.columns(), spec.name, spec.sha256())
+    other = results.table_bytes(pa.table({'sample_index': [0, 1, 2]}))
+    for data, rows in ((b'PAR1 not parquet', 3), (other, 3), (good['parquet'], 4)):
+        bad = dict(good, parquet=data, stop=rows, worker='node7:4242')
+        with pytest.raises(execution.StudyError, match=r'samples 0-\d: the file worker '
+                                                       r'node7:4242 sent is not a chunk'):
+            execution._write_chunk(spec, tmp_path, bad, schema)
+    assert not (tmp_path / results.CHUNKS).exists()          # nothing written
+    execution._write_chunk(spec, tmp_path, good, schema)
+    table = results.read_verified(results.chunk_path(tmp_path, 0, 3), spec.sha256(), schema, 3)
+    assert table.column('sample_index').to_pylist() == [0, 1, 2]
