@@ -84,17 +84,23 @@ def _amp(row, unit) -> str:
     return f'{row["amplitude"]:.4g} {unit}'
 
 
-def print_report(result, out=None) -> None:
-    """The human-readable report (the dsj2023 report's layout where it applies)."""
-    out = sys.stdout if out is None else out
+def print_header(result, out, model: bool) -> None:
+    """The first lines of a stability report, any plant's: version, (model,) parameters."""
     print(f'shimmy_ros {result["package_version"]}: stability of straight rolling', file=out)
-    print(f'model: {result["model"]} ({result["title"]})', file=out)
+    if model:
+        print(f'model: {result["model"]} ({result["title"]})', file=out)
     print(f'parameters: {result["parameter_file"]}', file=out)
     if result['overrides']:
         print(f'overrides:  {", ".join(result["overrides"])}', file=out)
     if result.get('friction_note'):
         print(f'NOTE: {result["friction_note"]}', file=out)
     print('critical velocity (least stable eigenvalue crossing zero):', file=out)
+
+
+def print_report(result, out=None) -> None:
+    """The human-readable report (the dsj2023 report's layout where it applies)."""
+    out = sys.stdout if out is None else out
+    print_header(result, out, model=True)
     print(f'  {"as configured":30s} {_describe(result["critical_velocity"]["as_configured"])}',
           file=out)
     print('stability changes of straight rolling:' + (

@@ -278,13 +278,7 @@ def _describe(cv: dict) -> str:
 def print_report(result: dict, out=None) -> None:
     """Print the human-readable report."""
     out = sys.stdout if out is None else out
-    print(f'shimmy_ros {result["package_version"]}: stability of straight rolling', file=out)
-    print(f'parameters: {result["parameter_file"]}', file=out)
-    if result['overrides']:
-        print(f'overrides:  {", ".join(result["overrides"])}', file=out)
-    if result.get('friction_note'):
-        print(f'NOTE: {result["friction_note"]}', file=out)
-    print('critical velocity (least stable eigenvalue crossing zero):', file=out)
+    plant_stability_report.print_header(result, out, model=False)
     for key, label in LABELS.items():
         print(f'  {label:30s} {_describe(result["critical_velocity"][key])}', file=out)
     print('velocity sweep, least stable mode (couples as configured):', file=out)
